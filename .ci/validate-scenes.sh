@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Validates every scene in scenes/ with the Khronos glTF-Validator (npm gltf-validator,
-# pinned) and checks that the committed scenes are what scenes/generate.py produces.
+# pinned), checks that the committed scenes are what scenes/generate.py produces, and
+# runs scenes/check_scenes.py (winding, watertightness, counts, probes).
 # Needs node + npm (and python3 >= 3.11 for the reproducibility check, skipped without it).
 # Exit status: 0 when every file has zero validator errors and the scenes are up to date.
 set -euo pipefail
@@ -19,6 +20,7 @@ node scenes/validate.mjs --validator-dir "$tmp"
 
 if command -v python3 >/dev/null && python3 -c 'import sys; sys.exit(sys.version_info < (3, 11))'; then
     python3 scenes/generate.py --check
+    python3 scenes/check_scenes.py
 else
     echo "validate-scenes: python3 >= 3.11 not found; skipped the generator reproducibility check" >&2
 fi

@@ -55,6 +55,15 @@ def scene_extras(ia=(0.0, 0.0, 0.0), k=0.0, env=None):
     return e
 
 
+def project(eye, rot, yfov, aspect, p):
+    """Image position (u, v) in [0, 1]^2, (0, 0) at the top-left, of world point p seen by
+    a perspective camera at eye with rotation rot (camera looks down its local -Z)."""
+    inv = [-rot[0], -rot[1], -rot[2], rot[3]]
+    x, y, z = g.quat_rotate(inv, g.sub(p, eye))
+    t = math.tan(yfov / 2.0)
+    return [0.5 + 0.5 * (x / -z) / (t * aspect), 0.5 - 0.5 * (y / -z) / t]
+
+
 def write(out: str, name: str, data: bytes):
     with open(os.path.join(out, name), "wb") as f:
         f.write(data)
@@ -321,8 +330,8 @@ def lecture_point(out: str, phong: bool):
     info = {"lights": [{"name": "warm", "position": [-1.5, 2.5, 1.5], "intensity_W_sr": [4.0, 3.2, 2.4]},
                        {"name": "cool", "position": [2.0, 2.0, 1.0], "intensity_W_sr": [1.5, 2.1, 3.0]}],
             "Ia": 0.0, "k": 0.0, "camera": {"position": list(eye), "target": list(target), "yfov": 0.7}}
-    # Floor point straight below the warm light, seen only by... both lights (unshadowed):
-    p = (-1.5, 0.0, 1.5)
+    # A floor point in view that both lights reach unshadowed (checked in check_scenes.py).
+    p = (0.0, 0.0, 1.5)
     e = [0.0, 0.0, 0.0]
     for li in info["lights"]:
         d = g.sub(li["position"], p)
@@ -331,7 +340,9 @@ def lecture_point(out: str, phong: bool):
         e = [a + i * cos / (dist * dist) for a, i in zip(e, li["intensity_W_sr"])]
     info["floor_probe"] = {"point": list(p), "irradiance_W_m2": e,
                            "radiance": [0.5 / PI * c for c in e],
-                           "note": "floor at (-1.5, 0, 1.5), unshadowed by sphere and cube; rho = 0.5"}
+                           "image_uv": project(eye, g.look_at(eye, target), 0.7, 1.0, p),
+                           "note": "floor point in view, unshadowed by sphere and cube; rho = 0.5; "
+                                   "image_uv = (x, y) / (width, height), (0, 0) top-left"}
     if phong:
         info["phong"] = {"s": s, "Km": km, "rho_s": rho_s, "rho_d_max": rho_d_spec,
                          "sphere_lobe": "half-vector", "cube_lobe": "mirror", "roughnessFactor": rough}
@@ -381,6 +392,7 @@ def spherical_light(out: str, radius: float | None):
                      translation=list(SPHERE_LIGHT_POS))
         nodes = [floor, li, cam]
         fname = "spherical-light-point.gltf"
+        info["triangles_in_scene"] = 2
     else:
         m = g.icosphere(3, radius, SPHERE_LIGHT_POS)
         area = m.area()
@@ -393,7 +405,8 @@ def spherical_light(out: str, radius: float | None):
         sph = gl.node("sphere-light", mesh=gl.trimesh("sphere-light", m, mat))
         nodes = [floor, sph, cam]
         fname = f"spherical-light-{radius:g}.gltf"
-        info.update({"radius": radius, "icosphere_level": 3, "triangles": len(m.tri), "mesh_area_m2": area,
+        info.update({"radius": radius, "icosphere_level": 3, "emitter_triangles": len(m.tri),
+                     "triangles_in_scene": len(m.tri) + 2, "mesh_area_m2": area,
                      "radiance": le, "radiance_exact_sphere": SPHERE_LIGHT_I / (PI * radius * radius),
                      "intensity_relative_range": [lo * le / SPHERE_LIGHT_I, hi * le / SPHERE_LIGHT_I]})
     gl.scene(fname[:-5], nodes, scene_extras())
@@ -448,7 +461,8 @@ def feature_instancing(out: str):
     }
     EXPECTED[fname] = {"mesh": "cube (12 triangles, half size 0.25)", "instances": len(worlds),
                        "triangles_unique": 12 + 2, "triangles_in_scene": 12 * len(worlds) + 2,
-                       "instance_world_centres": {k: list(g.mat_point(m, (0, 0, 0))) for k, m in worlds.items()}}
+                       "instance_world_centres": {k: [round(c, 12) + 0.0 for c in g.mat_point(m, (0, 0, 0))]
+                                                  for k, m in worlds.items()}}
 
 
 def wedge_mesh() -> TriMesh:
