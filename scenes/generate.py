@@ -197,6 +197,14 @@ def cornell(out: str, variant: str):
         children.append(gl.node("point-light", light=li, translation=list(centre)))
         info.update({"point_light_position": list(centre), "point_light_intensity_W_sr": intensity,
                      "point_light_power_W": [4 * PI * c for c in intensity]})
+        # Probe: the centre of the (switched-off) light quad, straight above the point light.
+        # Direct (and discrete, k = 0) radiance there: (rho/pi) * I / d^2, cos = 1.
+        q = (0.0, light_quad[0][1], centre[2])
+        d = q[1] - centre[1]
+        info["probe_light_quad_centre"] = {
+            "point": list(q), "distance_m": d,
+            "direct_radiance": [r / PI * i / (d * d) for r, i in zip(CORNELL_RHO["light"], intensity)],
+            "image_uv": project(cam_pos, [0.0, 0.0, 0.0, 1.0], CORNELL_YFOV, 1.0, q)}
     root = gl.node("cornell_box", children=children)
     gl.scene("cornell", [root], scene_extras())
     write(out, fname, gl.gltf_embedded())
@@ -400,6 +408,12 @@ def spherical_light(out: str, radius: float | None):
         # projected area is area/4 (Cauchy), equal to pi r^2 for the exact sphere.
         le = SPHERE_LIGHT_I / (area / 4.0)
         lo, hi = projected_area_range(m)
+        h_min, _, _ = face_stats(m, SPHERE_LIGHT_POS)
+        # The polyhedron's solid angle lies between those of its inscribed (h_min) and
+        # circumscribed (r) spheres, all above every floor point's horizon, so its
+        # irradiance lies between theirs: E / E_point in [(h/r)^2, 1] * pi r^2 L / I.
+        scale = PI * radius * radius * le / SPHERE_LIGHT_I
+        bound = [scale * (h_min / radius) ** 2, scale]
         mat = gl.material("emitter", (0.0, 0.0, 0.0), emissive=(1.0, 1.0, 1.0), strength=le,
                           lecture=lecture_lambert((0.0, 0.0, 0.0)))
         sph = gl.node("sphere-light", mesh=gl.trimesh("sphere-light", m, mat))
@@ -408,7 +422,8 @@ def spherical_light(out: str, radius: float | None):
         info.update({"radius": radius, "icosphere_level": 3, "emitter_triangles": len(m.tri),
                      "triangles_in_scene": len(m.tri) + 2, "mesh_area_m2": area,
                      "radiance": le, "radiance_exact_sphere": SPHERE_LIGHT_I / (PI * radius * radius),
-                     "intensity_relative_range": [lo * le / SPHERE_LIGHT_I, hi * le / SPHERE_LIGHT_I]})
+                     "intensity_relative_range": [lo * le / SPHERE_LIGHT_I, hi * le / SPHERE_LIGHT_I],
+                     "inscribed_radius": h_min, "floor_irradiance_ratio_bound": bound})
     gl.scene(fname[:-5], nodes, scene_extras())
     write(out, fname, gl.gltf_embedded())
     EXPECTED[fname] = info
