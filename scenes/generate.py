@@ -724,7 +724,7 @@ def feature_textured(out: str):
         "texel_linear": {"255": 1.0, "188": g.srgb_to_linear(188), "0": 0.0},
         "quads": {"quad-repeat": "uv 0..2, REPEAT/REPEAT, NEAREST: the 4x4 checker tiled 2x2",
                   "quad-mirror-clamp": "uv -1..2, S MIRRORED_REPEAT, T CLAMP_TO_EDGE",
-                  "quad-transform-u16uv": f"TEXCOORD_0 u16 normalized; KHR_texture_transform {xf}",
+                  "quad-transform-u16uv": "TEXCOORD_0 u16 normalized; KHR_texture_transform " + json.dumps(xf),
                   "quad-color0": "COLOR_0 u8 normalized RGBA (red, green, blue, white at the corners) x base 0.5",
                   "quad-emissive-texture": "emissiveTexture (LINEAR, CLAMP) x factor 1 x strength 2; base black"},
         "uv_convention": "uv (0,0) = top-left of the image; uv_lo at the quad's top edge",
