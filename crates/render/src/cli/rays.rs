@@ -1,0 +1,151 @@
+//! `render rays SCENE --rays FILE.rays --hits OUT.hits`: traces a ray file with
+//! the project's BVH, for timing against Embree on identical rays
+//! (`../shared/peers/README.md`). Only the tracing is timed, after the build.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context as _, anyhow};
+use bvh_scene::{Ray, Scene};
+use glam::Vec3A;
+use rayon::prelude::*;
+
+use super::args::RaysArgs;
+use super::exit::{Exit, Failure, require_readable};
+
+/// float32 [8] per ray: origin xyz, direction xyz, tnear, tfar.
+const RAY_BYTES: usize = 32;
+/// Embree's "no hit" primitive id.
+const MISS: u32 = u32::MAX;
+
+pub fn run(args: &RaysArgs) -> Result<Exit, Failure> {
+    require_readable(&args.rays, "ray file")?;
+    super::scene::check_output_dir(&args.hits)?;
+    let scene = super::scene::load(&args.scene, &args.load)?;
+    let bytes = std::fs::read(&args.rays)
+        .with_context(|| format!("{}: cannot read the ray file", args.rays.display()))?;
+    let rays = parse_rays(&bytes).with_context(|| args.rays.display().to_string())?;
+
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = args.threads {
+        pool = pool.num_threads(t as usize);
+    }
+    let pool = pool.build().context("cannot start the worker threads")?;
+    let threads = pool.current_num_threads();
+    let start = Instant::now();
+    let hits: Vec<(f32, u32)> = pool.install(|| {
+        rays.par_iter()
+            .with_min_len(1024)
+            .map(|ray| trace(&scene, ray))
+            .collect()
+    });
+    let seconds = start.elapsed().as_secs_f64();
+
+    let mut out = Vec::with_capacity(hits.len() * 8);
+    for (t, id) in &hits {
+        out.extend_from_slice(&t.to_le_bytes());
+        out.extend_from_slice(&id.to_le_bytes());
+    }
+    write_atomically(&args.hits, &out)?;
+    let rays_per_s = if seconds > 0.0 {
+        rays.len() as f64 / seconds
+    } else {
+        0.0
+    };
+    println!(
+        "{}",
+        serde_json::json!({
+            "rays": rays.len(),
+            "seconds": seconds,
+            "rays_per_s": rays_per_s,
+            "threads": threads,
+            "hits": hits.iter().filter(|h| h.1 != MISS).count(),
+        })
+    );
+    Ok(Exit::Success)
+}
+
+/// Closest hit as (t, primitive id in the flattened glTF order), or Embree's miss.
+fn trace(scene: &Scene, ray: &Ray) -> (f32, u32) {
+    match scene.intersect(ray) {
+        Some(hit) => (hit.t, source_primitive(scene, hit.primitive)),
+        None => (f32::INFINITY, MISS),
+    }
+}
+
+/// The BVH-ordered triangle index mapped back to the order of the flattened
+/// glTF triangles (Embree's `.tris` order).
+// TODO(bvh-scene): needs the inverse of the post-build reordering; until bvh-scene
+// exposes it, the BVH-ordered index is written (t still agrees with Embree).
+fn source_primitive(_scene: &Scene, bvh_primitive: u32) -> u32 {
+    bvh_primitive
+}
+
+fn parse_rays(bytes: &[u8]) -> anyhow::Result<Vec<Ray>> {
+    if bytes.len() % RAY_BYTES != 0 {
+        return Err(anyhow!(
+            "{} bytes is not a whole number of {RAY_BYTES}-byte rays",
+            bytes.len()
+        ));
+    }
+    bytes
+        .chunks_exact(RAY_BYTES)
+        .enumerate()
+        .map(|(i, chunk)| {
+            let f = |k: usize| {
+                let mut b = [0u8; 4];
+                b.copy_from_slice(&chunk[4 * k..4 * k + 4]);
+                f32::from_le_bytes(b)
+            };
+            let origin = Vec3A::new(f(0), f(1), f(2));
+            let direction = Vec3A::new(f(3), f(4), f(5));
+            let (tnear, tfar) = (f(6), f(7));
+            // tfar may be +inf; everything else must be finite for the BVH traversal.
+            if !origin.is_finite() || !direction.is_finite() || !tnear.is_finite() || tfar.is_nan()
+            {
+                return Err(anyhow!("ray {i}: non-finite origin, direction or tnear"));
+            }
+            if direction == Vec3A::ZERO {
+                return Err(anyhow!("ray {i}: zero direction"));
+            }
+            Ok(Ray::new(origin, direction, tnear, tfar))
+        })
+        .collect()
+}
+
+/// Temporary name + rename, so an existing hits file is never left half-written.
+fn write_atomically(path: &Path, data: &[u8]) -> Result<(), Failure> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = std::path::PathBuf::from(tmp);
+    std::fs::write(&tmp, data)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .with_context(|| format!("{}: cannot write the hits file", path.display()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ray_bytes(v: [f32; 8]) -> Vec<u8> {
+        v.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+
+    #[test]
+    fn parses_rays_and_rejects_bad_ones() {
+        let mut b = ray_bytes([1.0, 2.0, 3.0, 0.0, 0.0, -1.0, 0.0, f32::INFINITY]);
+        b.extend(ray_bytes([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.5, 10.0]));
+        let rays = parse_rays(&b).unwrap();
+        assert_eq!(rays.len(), 2);
+        assert_eq!(rays[0].origin, Vec3A::new(1.0, 2.0, 3.0));
+        assert_eq!(rays[0].tmax, f32::INFINITY);
+        assert_eq!((rays[1].tmin, rays[1].tmax), (0.5, 10.0));
+
+        assert!(parse_rays(&b[..31]).is_err(), "truncated");
+        let nan = ray_bytes([f32::NAN, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+        assert!(parse_rays(&nan).is_err());
+        let zero = ray_bytes([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+        assert!(parse_rays(&zero).is_err());
+    }
+}
