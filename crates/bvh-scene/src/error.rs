@@ -14,6 +14,9 @@ pub enum SceneError {
     },
     #[error("{path}: not a valid glTF 2.0 file: {message}")]
     Parse { path: PathBuf, message: String },
+    /// A `.glb` whose header or chunks are truncated or corrupt.
+    #[error("{path}: corrupt or truncated GLB: {message}")]
+    Glb { path: PathBuf, message: String },
     #[error("{path}: extension `{extension}` is required by the file but not supported")]
     UnsupportedExtension { path: PathBuf, extension: String },
     #[error("{path}: buffer {index}: {message}")]
@@ -47,6 +50,12 @@ pub enum SceneError {
     NoSuchScene {
         path: PathBuf,
         scene: usize,
+        count: usize,
+    },
+    #[error("{path}: no camera {selector} (the scene has {count})")]
+    NoSuchCamera {
+        path: PathBuf,
+        selector: String,
         count: usize,
     },
     #[error("{path}: the scene has no triangles")]

@@ -10,12 +10,20 @@
 //! THE PUBLIC API BELOW IS THE CONTRACT WITH `render`: add to it freely, but do
 //! not rename or remove items without updating every caller.
 
+mod accessor;
+mod bvh;
 mod error;
+mod extras;
+mod load;
 mod scene;
+mod texture;
 mod types;
 
+pub use bvh::BvhLayout;
 pub use error::SceneError;
-pub use scene::{Scene, offset_ray_origin};
+pub use load::SUPPORTED_REQUIRED_EXTENSIONS;
+pub use scene::{DEFAULT_CAMERA_YFOV, Scene, default_camera, default_light, offset_ray_origin};
+pub use texture::srgb_to_linear;
 pub use types::{
     AlphaMode, AreaLight, BuildPreset, Camera, CameraSelector, Hit, LectureParams, Light,
     LoadOptions, LobeForm, Material, Projection, SceneLecture, SceneStats, Texture, TextureRef,

@@ -1,15 +1,22 @@
 //! The loaded scene and its ray queries.
-//!
-//! STUB: the signatures are the contract with `render`; bodies are being written.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
+use obvhs::ray::RayHit;
+use obvhs::rt_triangle::RtTriangle;
+use obvhs::triangle::Triangle;
 
+use crate::bvh::{Accel, BvhLayout};
+use crate::load::{self, Geometry, TriRecord};
 use crate::{
-    Aabb, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material, Ray, SceneError,
-    SceneLecture, SceneStats, Texture,
+    Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
+    Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
 };
+
+/// Vertical field of view of the default camera: 40°.
+pub const DEFAULT_CAMERA_YFOV: f32 = 40.0 * std::f32::consts::PI / 180.0;
 
 /// A glTF scene flattened to world-space triangles in a BVH.
 pub struct Scene {
@@ -29,77 +36,495 @@ pub struct Scene {
     pub stats: SceneStats,
     /// World-space bounds of all triangles.
     pub bounds: Aabb,
-    // private: BVH, triangles and shading data in BVH order
+    path: PathBuf,
+    accel: Accel,
+    /// Intersection data per BVH slot (a triangle appears in several slots only
+    /// with the spatial pre-splits of the `Slow`/`VerySlow` presets).
+    slots: Vec<RtTriangle>,
+    /// Slot → triangle; empty when it is the identity (no pre-splits).
+    slot_to_tri: Vec<u32>,
+    /// Triangles in BVH order (first occurrence).
+    tris: Vec<TriRecord>,
+    geometry: Geometry,
+    /// Per material: the alpha cutoff when `alphaMode` is MASK.
+    cutoffs: Vec<Option<f32>>,
+    any_masked: bool,
+}
+
+fn vec3a(v: Vec3) -> Vec3A {
+    Vec3A::from(v)
 }
 
 impl Scene {
-    /// Loads a `.gltf` or `.glb` file.
+    /// Loads a `.gltf` or `.glb` file (CWBVH layout).
     pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene, SceneError> {
-        let _ = (path, options);
-        unimplemented!()
+        Self::load_with_layout(path, options, BvhLayout::default())
+    }
+
+    /// Loads with an explicit BVH layout (the tests and benches compare both).
+    pub fn load_with_layout(
+        path: &Path,
+        options: &LoadOptions,
+        layout: BvhLayout,
+    ) -> Result<Scene, SceneError> {
+        let start = Instant::now();
+        let loaded = load::load(path, options)?;
+        if loaded.geometry.triangles.is_empty() {
+            return Err(SceneError::NoTriangles {
+                path: path.to_path_buf(),
+            });
+        }
+        let mut scene = Self::build(path, loaded, options, layout);
+        scene.stats.load_seconds = start.elapsed().as_secs_f64();
+        Ok(scene)
+    }
+
+    fn build(path: &Path, loaded: load::Loaded, options: &LoadOptions, layout: BvhLayout) -> Scene {
+        let load::Loaded {
+            geometry,
+            materials,
+            textures,
+            mut lights,
+            cameras,
+            lecture,
+            unique_triangles,
+            degenerate_triangles,
+            meshes,
+            instances,
+            skipped_primitives,
+            mut warnings,
+        } = loaded;
+        let mut geometry = geometry;
+        let records = std::mem::take(&mut geometry.triangles);
+        let p = &geometry.positions;
+        let input: Vec<Triangle> = records
+            .iter()
+            .map(|r| Triangle {
+                v0: vec3a(p[r.vertices[0] as usize]),
+                v1: vec3a(p[r.vertices[1] as usize]),
+                v2: vec3a(p[r.vertices[2] as usize]),
+            })
+            .collect();
+        let (mut accel, build_time) = Accel::build(&input, options.preset, layout);
+
+        // Reorder once by primitive_indices: triangles by first occurrence, slots 1:1.
+        const UNSEEN: u32 = u32::MAX;
+        let mut new_index = vec![UNSEEN; records.len()];
+        let mut tris = Vec::with_capacity(records.len());
+        let mut slot_to_tri = Vec::with_capacity(accel.primitive_indices().len());
+        let mut slots = Vec::with_capacity(accel.primitive_indices().len());
+        for &old in accel.primitive_indices() {
+            let old = old as usize;
+            if new_index[old] == UNSEEN {
+                new_index[old] = tris.len() as u32;
+                tris.push(records[old]);
+            }
+            slot_to_tri.push(new_index[old]);
+            slots.push(RtTriangle::from(&input[old]));
+        }
+        drop(input);
+        accel.drop_primitive_indices();
+        if slot_to_tri.len() == tris.len() {
+            slot_to_tri = Vec::new();
+        } else {
+            slot_to_tri.shrink_to_fit();
+        }
+
+        let mut bounds = Aabb::empty();
+        for t in &tris {
+            for &v in &t.vertices {
+                bounds.extend(vec3a(geometry.positions[v as usize]));
+            }
+        }
+
+        // Emissive triangles → area lights.
+        let mut area_lights = Vec::new();
+        for (i, t) in tris.iter().enumerate() {
+            let m = &materials[t.material as usize];
+            if m.emissive.max_element() <= 0.0 {
+                continue;
+            }
+            // With an emissive texture, the mean of the texture at the three vertices
+            // and the centroid scales the power estimate; a triangle where all four
+            // are black is not an emitter (lamp textures are mostly black).
+            let texture_mean = match &m.emissive_texture {
+                None => Vec3::ONE,
+                Some(tr) => {
+                    let uv = |k: usize| {
+                        geometry
+                            .uvs
+                            .get(t.vertices[k] as usize)
+                            .copied()
+                            .unwrap_or(Vec2::ZERO)
+                    };
+                    let centroid = (uv(0) + uv(1) + uv(2)) / 3.0;
+                    match textures.get(tr.texture as usize) {
+                        Some(tex) => {
+                            [uv(0), uv(1), uv(2), centroid]
+                                .iter()
+                                .map(|&u| tex.sample(tr.apply(u)).truncate())
+                                .sum::<Vec3>()
+                                / 4.0
+                        }
+                        None => Vec3::ONE,
+                    }
+                }
+            };
+            if texture_mean.max_element() <= 0.0 {
+                continue;
+            }
+            let [a, b, c] = t.vertices.map(|v| geometry.positions[v as usize]);
+            let area = 0.5 * (b - a).cross(c - a).length();
+            let sides = if m.double_sided { 2.0 } else { 1.0 };
+            // Power of a Lambertian emitter of radiance L over area A, per side: Φ = π·A·L.
+            area_lights.push(AreaLight {
+                primitive: i as u32,
+                radiance: m.emissive,
+                area,
+                power: std::f32::consts::PI * area * sides * m.emissive * texture_mean,
+                double_sided: m.double_sided,
+            });
+        }
+        let file_lights = lights.len();
+        if lights.is_empty() && area_lights.is_empty() {
+            lights.push(default_light());
+            warnings.push(
+                "the scene has no lights: added the default directional light \
+                 (irradiance π W/m², travelling along −(1, 1, 1)/√3)"
+                    .to_owned(),
+            );
+        }
+        if cameras.is_empty() {
+            warnings.push(format!(
+                "the scene has no camera: the default camera frames the bounds \
+                 (yfov 40°, on +Z looking down −Z, bounding sphere fits) — {:?}",
+                default_camera(&bounds).world_from_camera.w_axis.truncate()
+            ));
+        }
+
+        let cutoffs: Vec<Option<f32>> = materials
+            .iter()
+            .map(|m| match m.alpha_mode {
+                AlphaMode::Mask { cutoff } => Some(cutoff),
+                _ => None,
+            })
+            .collect();
+        let any_masked = cutoffs.iter().any(Option::is_some);
+
+        let count = |f: fn(&Light) -> bool| lights[..file_lights].iter().filter(|l| f(l)).count();
+        let mut stats = SceneStats {
+            unique_triangles,
+            triangles: tris.len(),
+            degenerate_triangles,
+            meshes,
+            instances,
+            materials: materials.len(),
+            textures: textures.len(),
+            point_lights: count(|l| matches!(l, Light::Point { .. })),
+            spot_lights: count(|l| matches!(l, Light::Spot { .. })),
+            directional_lights: count(|l| matches!(l, Light::Directional { .. })),
+            area_lights: area_lights.len(),
+            cameras: cameras.len(),
+            bvh_nodes: accel.node_count(),
+            memory_bytes: 0,
+            build_seconds: build_time.as_secs_f64(),
+            load_seconds: 0.0,
+            skipped_primitives,
+            warnings,
+        };
+        geometry.positions.shrink_to_fit();
+        geometry.normals.shrink_to_fit();
+        geometry.uvs.shrink_to_fit();
+        geometry.colors.shrink_to_fit();
+        let mut scene = Scene {
+            materials,
+            textures,
+            lights,
+            area_lights,
+            cameras,
+            lecture,
+            stats: SceneStats::default(),
+            bounds,
+            path: path.to_path_buf(),
+            accel,
+            slots,
+            slot_to_tri,
+            tris,
+            geometry,
+            cutoffs,
+            any_masked,
+        };
+        stats.memory_bytes = scene.memory_bytes();
+        scene.stats = stats;
+        scene
+    }
+
+    fn memory_bytes(&self) -> usize {
+        let g = &self.geometry;
+        self.accel.memory_bytes()
+            + self.slots.capacity() * size_of::<RtTriangle>()
+            + self.slot_to_tri.capacity() * 4
+            + self.tris.capacity() * size_of::<TriRecord>()
+            + g.positions.capacity() * size_of::<Vec3>()
+            + g.normals.capacity() * size_of::<Vec3>()
+            + g.uvs.capacity() * size_of::<Vec2>()
+            + g.colors.capacity() * size_of::<Vec4>()
+            + self
+                .textures
+                .iter()
+                .map(|t| t.texels.capacity() * size_of::<Vec4>())
+                .sum::<usize>()
+    }
+
+    #[inline]
+    fn tri_of_slot(&self, slot: usize) -> usize {
+        if self.slot_to_tri.is_empty() {
+            slot
+        } else {
+            self.slot_to_tri[slot] as usize
+        }
+    }
+
+    /// Ray–triangle test of one BVH slot, alpha mask applied: `t` or ∞.
+    #[inline]
+    fn test(&self, ray: &Ray, slot: usize) -> f32 {
+        let t = self.slots[slot].intersect(ray);
+        if self.any_masked && t < f32::INFINITY {
+            let tri = self.tri_of_slot(slot);
+            if let Some(cutoff) = self.cutoffs[self.tris[tri].material as usize] {
+                let b = self.slots[slot].compute_barycentric(ray);
+                // glTF 2.0 §3.9.4: MASK renders alpha ≥ cutoff, discards the rest.
+                if self.base_color_at(tri, b).w < cutoff {
+                    return f32::INFINITY;
+                }
+            }
+        }
+        t
     }
 
     /// Closest hit along `ray` within `[ray.tmin, ray.tmax]`; alpha-masked
     /// fragments are skipped.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let _ = ray;
-        unimplemented!()
+        let mut hit = RayHit::none();
+        if self
+            .accel
+            .closest(*ray, &mut hit, |r, slot| self.test(r, slot))
+        {
+            Some(self.make_hit(ray, hit.primitive_id as usize, hit.t))
+        } else {
+            None
+        }
     }
 
     /// `true` when anything blocks the segment from `origin` along unit `direction`
     /// within `(0, t_max)`. Pass an origin already offset with [`offset_ray_origin`].
     pub fn occluded(&self, origin: Vec3, direction: Vec3, t_max: f32) -> bool {
-        let _ = (origin, direction, t_max);
-        unimplemented!()
+        if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {
+            return false;
+        }
+        let ray = Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max);
+        !self.accel.miss(ray, |r, slot| self.test(r, slot))
+    }
+
+    /// Closest hit by testing every triangle: the oracle for BVH tests.
+    pub fn intersect_brute_force(&self, ray: &Ray) -> Option<Hit> {
+        let mut best = (ray.tmax, usize::MAX);
+        for slot in 0..self.slots.len() {
+            let t = self.test(ray, slot);
+            if t < best.0 {
+                best = (t, slot);
+            }
+        }
+        (best.1 != usize::MAX).then(|| self.make_hit(ray, best.1, best.0))
+    }
+
+    /// Occlusion by testing every triangle: the oracle for [`Scene::occluded`].
+    pub fn occluded_brute_force(&self, origin: Vec3, direction: Vec3, t_max: f32) -> bool {
+        if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {
+            return false;
+        }
+        let ray = Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max);
+        (0..self.slots.len()).any(|slot| self.test(&ray, slot) < t_max)
+    }
+
+    fn make_hit(&self, ray: &Ray, slot: usize, t: f32) -> Hit {
+        let tri = self.tri_of_slot(slot);
+        let rec = &self.tris[tri];
+        let b = self.slots[slot].compute_barycentric(ray);
+        let [i0, i1, i2] = rec.vertices.map(|v| v as usize);
+        let g = &self.geometry;
+        let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
+        let b0 = 1.0 - b.x - b.y;
+        // The point from barycentrics, not origin + t·dir: its error is relative to
+        // the vertices only, which is what the origin offset is sized for (RT Gems ch. 6).
+        let point = p0 * b0 + p1 * b.x + p2 * b.y;
+        let ng = (p1 - p0).cross(p2 - p0).normalize_or_zero();
+        let d = Vec3::from(ray.direction);
+        let ns = g.normals[i0] * b0 + g.normals[i1] * b.x + g.normals[i2] * b.y;
+        let ns = match ns.try_normalize() {
+            Some(n) if n.dot(ng) < 0.0 => -n,
+            Some(n) => n,
+            None => ng,
+        };
+        let uv = if g.uvs.is_empty() {
+            Vec2::ZERO
+        } else {
+            g.uvs[i0] * b0 + g.uvs[i1] * b.x + g.uvs[i2] * b.y
+        };
+        Hit {
+            t,
+            point,
+            geometric_normal: ng,
+            front_face: d.dot(ng) < 0.0,
+            shading_normal: ns,
+            uv,
+            barycentrics: b,
+            material: rec.material,
+            primitive: tri as u32,
+        }
+    }
+
+    fn uv_at(&self, tri: usize, b: Vec2) -> Vec2 {
+        let g = &self.geometry;
+        if g.uvs.is_empty() {
+            return Vec2::ZERO;
+        }
+        let [i0, i1, i2] = self.tris[tri].vertices.map(|v| v as usize);
+        g.uvs[i0] * (1.0 - b.x - b.y) + g.uvs[i1] * b.x + g.uvs[i2] * b.y
+    }
+
+    fn base_color_at(&self, tri: usize, b: Vec2) -> Vec4 {
+        let rec = &self.tris[tri];
+        let m = &self.materials[rec.material as usize];
+        let mut c = m.base_color;
+        if let Some(tr) = &m.base_color_texture {
+            if let Some(tex) = self.textures.get(tr.texture as usize) {
+                c *= tex.sample(tr.apply(self.uv_at(tri, b)));
+            }
+        }
+        let g = &self.geometry;
+        if !g.colors.is_empty() {
+            let [i0, i1, i2] = rec.vertices.map(|v| v as usize);
+            c *= g.colors[i0] * (1.0 - b.x - b.y) + g.colors[i1] * b.x + g.colors[i2] * b.y;
+        }
+        c
     }
 
     /// The camera chosen by `selector`, or the default camera framing the bounds
     /// when the scene has none and `selector` is `Default`.
     pub fn camera(&self, selector: &CameraSelector) -> Result<Camera, SceneError> {
-        let _ = selector;
-        unimplemented!()
+        let missing = |s: String| SceneError::NoSuchCamera {
+            path: self.path.clone(),
+            selector: s,
+            count: self.cameras.len(),
+        };
+        match selector {
+            CameraSelector::Default => Ok(self
+                .cameras
+                .first()
+                .cloned()
+                .unwrap_or_else(|| default_camera(&self.bounds))),
+            CameraSelector::Index(i) => self
+                .cameras
+                .get(*i)
+                .cloned()
+                .ok_or_else(|| missing(format!("index {i}"))),
+            CameraSelector::Name(n) => self
+                .cameras
+                .iter()
+                .find(|c| c.name.as_deref() == Some(n.as_str()))
+                .cloned()
+                .ok_or_else(|| missing(format!("named `{n}`"))),
+        }
     }
 
     /// Base colour at a hit: factor × texture (linear) × `COLOR_0`.
     pub fn base_color(&self, hit: &Hit) -> Vec4 {
-        let _ = hit;
-        unimplemented!()
+        self.base_color_at(hit.primitive as usize, hit.barycentrics)
     }
 
     /// (metallic, roughness) at a hit: factors × texture.
     pub fn metallic_roughness(&self, hit: &Hit) -> Vec2 {
-        let _ = hit;
-        unimplemented!()
+        let m = &self.materials[hit.material as usize];
+        let mut mr = Vec2::new(m.metallic, m.roughness);
+        if let Some(tr) = &m.metallic_roughness_texture {
+            if let Some(tex) = self.textures.get(tr.texture as usize) {
+                let s = tex.sample(tr.apply(hit.uv));
+                // glTF: metalness in B, roughness in G.
+                mr *= Vec2::new(s.z, s.y);
+            }
+        }
+        mr
     }
 
     /// Emitted radiance leaving the hit towards the ray's origin
     /// (zero on the back face unless double-sided).
     pub fn emission(&self, hit: &Hit) -> Vec3 {
-        let _ = hit;
-        unimplemented!()
+        let m = &self.materials[hit.material as usize];
+        if m.emissive == Vec3::ZERO || (!hit.front_face && !m.double_sided) {
+            return Vec3::ZERO;
+        }
+        let mut e = m.emissive;
+        if let Some(tr) = &m.emissive_texture {
+            if let Some(tex) = self.textures.get(tr.texture as usize) {
+                e *= tex.sample(tr.apply(hit.uv)).truncate();
+            }
+        }
+        e
     }
 
     /// Number of triangles (BVH order).
     pub fn triangle_count(&self) -> usize {
-        unimplemented!()
+        self.tris.len()
     }
 
     /// World-space vertices of triangle `primitive` (BVH order).
     pub fn triangle(&self, primitive: u32) -> [Vec3; 3] {
-        let _ = primitive;
-        unimplemented!()
+        self.tris[primitive as usize]
+            .vertices
+            .map(|v| self.geometry.positions[v as usize])
+    }
+
+    /// Material index of triangle `primitive`.
+    pub fn triangle_material(&self, primitive: u32) -> u32 {
+        self.tris[primitive as usize].material
     }
 
     /// Unit geometric normal of triangle `primitive` (winding-oriented).
     pub fn triangle_normal(&self, primitive: u32) -> Vec3 {
-        let _ = primitive;
-        unimplemented!()
+        let [a, b, c] = self.triangle(primitive);
+        (b - a).cross(c - a).normalize_or_zero()
     }
+}
 
-    /// Closest hit by testing every triangle: the oracle for BVH tests.
-    pub fn intersect_brute_force(&self, ray: &Ray) -> Option<Hit> {
-        let _ = ray;
-        unimplemented!()
+/// The default light of a scene without any: a directional light of irradiance
+/// π W/m² (white), travelling along −(1, 1, 1)/√3 (from the upper right front, as
+/// seen by the default camera). With it a white Lambertian surface facing the
+/// light has radiance ρ·cos θ = 1 × cos θ.
+pub fn default_light() -> Light {
+    Light::Directional {
+        direction: -Vec3::ONE.normalize(),
+        irradiance: Vec3::splat(std::f32::consts::PI),
+    }
+}
+
+/// The default camera of a scene without any: perspective, yfov 40°, aspect of
+/// the image, looking down −Z (+Y up) at the centre `c` of the bounding sphere
+/// (radius `r` = half the bounds' diagonal) from `c + (0, 0, d)`,
+/// `d = r / sin(yfov/2)`, so the sphere fits the vertical field of view.
+pub fn default_camera(bounds: &Aabb) -> Camera {
+    let c = Vec3::from(bounds.center());
+    let r = (0.5 * Vec3::from(bounds.diagonal()).length()).max(1e-3);
+    let d = r / (0.5 * DEFAULT_CAMERA_YFOV).sin();
+    Camera {
+        name: Some("default".to_owned()),
+        world_from_camera: Mat4::from_translation(c + Vec3::new(0.0, 0.0, d)),
+        projection: Projection::Perspective {
+            yfov: DEFAULT_CAMERA_YFOV,
+            aspect_ratio: None,
+            // Nothing of the scene is nearer than d − r; 10⁻³·d keeps znear > 0.
+            znear: (d - r).max(1e-3 * d),
+        },
     }
 }
 
@@ -107,7 +532,25 @@ impl Scene {
 /// ray leaves from) so that the new ray cannot hit its own surface, scale-aware
 /// (Wächter & Binder, "A Fast and Robust Method for Avoiding Self-Intersection",
 /// Ray Tracing Gems, ch. 6). Pass `n` flipped to the side of the outgoing ray.
+///
+/// Far from the origin the point moves by `256·n` units in the last place of
+/// each coordinate (integer arithmetic on the float bits, so the step scales with
+/// the coordinate's magnitude); within `1/32` of an axis plane, where ulps get
+/// tiny, it moves by the fixed `n/65536` instead. The constants are the paper's,
+/// sized for points computed from barycentrics of f32 vertices.
 pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
-    let _ = (p, n);
-    unimplemented!()
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let of = |p: f32, n: f32| -> f32 {
+        let of_i = (INT_SCALE * n) as i32;
+        let bits = p.to_bits() as i32;
+        let moved = f32::from_bits(bits.wrapping_add(if p < 0.0 { -of_i } else { of_i }) as u32);
+        if p.abs() < ORIGIN {
+            p + FLOAT_SCALE * n
+        } else {
+            moved
+        }
+    };
+    Vec3::new(of(p.x, n.x), of(p.y, n.y), of(p.z, n.z))
 }
