@@ -260,3 +260,44 @@ fn lecture_physical_clamps_and_reports() {
         "{a}"
     );
 }
+
+/// The mixture picks its diffuse lobe with probability `Y(ρ)/(Y(ρ)+Y(Km))`: the share
+/// of `Lobe::Diffuse` samples is binomial with that `p` (a glossy pick can still return
+/// `None`, so we count picks by `uc` against the samples' lobes: every `uc < p` that
+/// yields a sample must be diffuse, every other one glossy).
+#[test]
+fn mixture_picks_lobes_by_luminance() {
+    let kd = Vec3::new(0.5, 0.3, 0.2);
+    let km = Vec3::new(0.1, 0.4, 0.3);
+    let m = LectureMaterial::new(Vec3::ZERO, kd, km, 20.0, LobeForm::HalfVector)
+        .physical()
+        .mix;
+    let p = brdf::luminance(kd) / (brdf::luminance(kd) + brdf::luminance(km));
+    assert!((m.diffuse_probability() - p).abs() < 1e-6);
+    let mut s = PcgSampler::new(9);
+    let wo = dir(0.4, 0.2);
+    let n = 100_000u32;
+    let mut diffuse = 0u32;
+    for i in 0..n {
+        s.start_pixel_sample(UVec2::ZERO, i);
+        let (uc, u) = (s.next_1d(), s.next_2d());
+        if let Some(x) = m.sample(wo, uc, u) {
+            assert_eq!(
+                x.lobe == brdf::Lobe::Diffuse,
+                uc < p,
+                "lobe {:?} for uc {uc}",
+                x.lobe
+            );
+            diffuse += u32::from(x.lobe == brdf::Lobe::Diffuse);
+        }
+    }
+    // Lambert never returns None for wo above the horizon, so the diffuse count is
+    // Binomial(n, p): within 4 s.d. = 4√(n p (1−p)).
+    let sd = (f64::from(n) * f64::from(p) * (1.0 - f64::from(p))).sqrt();
+    let dev = (f64::from(diffuse) - f64::from(n) * f64::from(p)).abs();
+    eprintln!(
+        "mixture: {diffuse}/{n} diffuse picks, p = {p:.4}, {:.2} s.d.",
+        dev / sd
+    );
+    assert!(dev < 4.0 * sd);
+}
