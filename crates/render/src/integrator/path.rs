@@ -1,0 +1,182 @@
+//! `path` (and `direct`, which is `path` with at most 2 segments, as Mitsuba's
+//! `direct` is a path tracer of max depth 2): unidirectional path tracing of the
+//! rendering equation with next-event estimation and multiple importance
+//! sampling (Veach 1997, ch. 9; pbrt-v4 §13.4).
+//!
+//! At every vertex: each delta light (point, spot, directional) is sampled
+//! exactly — it is one direction, so light sampling is the only strategy; one
+//! emissive triangle (chosen by power) and one environment direction are
+//! sampled and weighted against BSDF sampling with the power heuristic; then
+//! the BSDF picks the next direction, and an emitter or the environment found
+//! that way gets the complementary weight.
+//!
+//! Depth: Mitsuba's `max_depth` counts path segments. The camera ray is segment
+//! 1 (emitters seen directly: depth 1); a light sample or a BSDF-sampled
+//! continuation from the vertex at the end of segment `k` makes segment `k+1`
+//! and is taken only when `k + 1 ≤ max_depth`.
+//!
+//! Russian roulette after 3 bounces: continue with probability
+//! `q = min(max(β), 0.95)` and divide by it (Mitsuba 3's `path`; the 0.95 keeps
+//! some termination probability for throughputs near 1, e.g. a white furnace).
+
+use bvh_scene::Ray;
+use glam::Vec3;
+
+use super::shading::ShadingPoint;
+use super::{
+    Counters, Depth, SHADOW_EPS, SampleResult, SceneContext, first_hit_aovs, offset_origin,
+    power_heuristic, spawn_ray,
+};
+use crate::lights::punctual_at;
+use crate::material::surface_material;
+use brdf::Sampler;
+
+/// Bounces before Russian roulette starts.
+const RR_START_BOUNCE: u32 = 3;
+/// Upper bound of the continuation probability.
+const RR_MAX_CONTINUE: f32 = 0.95;
+
+pub(super) fn li<S: Sampler>(
+    ctx: &SceneContext,
+    camera_ray: &Ray,
+    sampler: &mut S,
+    counters: &mut Counters,
+    depth: Depth,
+) -> SampleResult {
+    let mut l = Vec3::ZERO;
+    let mut beta = Vec3::ONE;
+    let mut ray = *camera_ray;
+    let mut first: Option<SampleResult> = None;
+    // Vertex the current ray left from and the BSDF pdf that chose its direction.
+    let mut prev: Option<(Vec3, f32)> = None;
+    let mut bounce = 0u32;
+    loop {
+        counters.rays += 1;
+        let dir = Vec3::from(ray.direction);
+        let Some(hit) = ctx.scene.intersect(&ray) else {
+            let le = ctx.environment.radiance(dir);
+            if le.max_element() > 0.0 {
+                let w = match prev {
+                    None => 1.0,
+                    Some((_, bsdf_pdf)) => power_heuristic(bsdf_pdf, ctx.environment.pdf(dir)),
+                };
+                l += beta * le * w;
+            }
+            break;
+        };
+        let mat = surface_material(ctx.scene, &hit);
+        if first.is_none() {
+            first = Some(first_hit_aovs(Vec3::ZERO, &hit, &mat));
+        }
+        // Emission found by the camera ray or by BSDF sampling.
+        let le = ctx.scene.emission(&hit);
+        if le.max_element() > 0.0 {
+            let w = match (prev, ctx.lights.area_index(hit.primitive)) {
+                (Some((p_prev, bsdf_pdf)), Some(light)) => {
+                    power_heuristic(bsdf_pdf, ctx.lights.area_pdf(light, p_prev, hit.point))
+                }
+                _ => 1.0,
+            };
+            l += beta * le * w;
+        }
+        // Segments so far: bounce + 1. Anything more makes segment bounce + 2.
+        if !depth.allows(bounce + 2) || mat.bsdf.is_black() {
+            break;
+        }
+        let sp = ShadingPoint::new(&hit, dir);
+        let wo = sp.wo_local();
+
+        // Next-event estimation: delta lights, exactly.
+        for light in &ctx.lights.punctual {
+            let Some(ps) = punctual_at(light, sp.p) else {
+                continue;
+            };
+            if !sp.same_side(ps.wi) {
+                continue;
+            }
+            let wi = sp.frame.to_local(ps.wi);
+            let f = mat.bsdf.eval(wo, wi);
+            if f.max_element() <= 0.0 {
+                continue;
+            }
+            counters.rays += 1;
+            let t_max = ps
+                .distance
+                .map_or(f32::INFINITY, |d| d * (1.0 - SHADOW_EPS));
+            if ctx
+                .scene
+                .occluded(offset_origin(sp.p, sp.ng, ps.wi), ps.wi, t_max)
+            {
+                continue;
+            }
+            // Point/spot: E = I/d²; directional: E = irradiance.
+            let li = ps.distance.map_or(ps.intensity, |d| ps.intensity / (d * d));
+            l += beta * f * li * wi.z;
+        }
+        // One emissive triangle, MIS against the BSDF.
+        let uc = sampler.next_1d();
+        let u = sampler.next_2d();
+        if let Some(a) = ctx.lights.sample_area(sp.p, uc, u) {
+            if a.radiance.max_element() > 0.0 && sp.same_side(a.wi) {
+                let wi = sp.frame.to_local(a.wi);
+                let f = mat.bsdf.eval(wo, wi);
+                if f.max_element() > 0.0 {
+                    counters.rays += 1;
+                    let o = offset_origin(sp.p, sp.ng, a.wi);
+                    if !ctx.scene.occluded(o, a.wi, a.distance * (1.0 - SHADOW_EPS)) {
+                        let w = power_heuristic(a.pdf, mat.bsdf.pdf(wo, wi));
+                        l += beta * f * a.radiance * (wi.z * w / a.pdf);
+                    }
+                }
+            }
+        }
+        // One environment direction, MIS against the BSDF.
+        let u = sampler.next_2d();
+        if let Some(e) = ctx.environment.sample(u) {
+            if e.radiance.max_element() > 0.0 && sp.same_side(e.wi) {
+                let wi = sp.frame.to_local(e.wi);
+                let f = mat.bsdf.eval(wo, wi);
+                if f.max_element() > 0.0 {
+                    counters.rays += 1;
+                    let o = offset_origin(sp.p, sp.ng, e.wi);
+                    if !ctx.scene.occluded(o, e.wi, f32::INFINITY) {
+                        let w = power_heuristic(e.pdf, mat.bsdf.pdf(wo, wi));
+                        l += beta * f * e.radiance * (wi.z * w / e.pdf);
+                    }
+                }
+            }
+        }
+
+        // BSDF sampling of the next direction.
+        let uc = sampler.next_1d();
+        let u = sampler.next_2d();
+        let Some(s) = mat.bsdf.sample(wo, uc, u) else {
+            break;
+        };
+        let wi = sp.frame.to_world(s.wi);
+        if !sp.same_side(wi) {
+            break;
+        }
+        beta *= s.f * (s.wi.z / s.pdf);
+        if beta.max_element() <= 0.0 {
+            break;
+        }
+        bounce += 1;
+        if bounce > RR_START_BOUNCE {
+            let q = beta.max_element().min(RR_MAX_CONTINUE);
+            if sampler.next_1d() >= q {
+                break;
+            }
+            beta /= q;
+        }
+        prev = Some((sp.p, s.pdf));
+        ray = spawn_ray(sp.p, sp.ng, wi);
+    }
+    match first {
+        Some(mut r) => {
+            r.radiance = l;
+            r
+        }
+        None => SampleResult::miss(l),
+    }
+}

@@ -1,0 +1,269 @@
+//! Light sampling: punctual lights exactly (`KHR_lights_punctual`), emissive
+//! triangles by power with area-uniform points converted to solid angle.
+//!
+//! Units (the scene-loading issue): point/spot `intensity` is radiant intensity
+//! (W/sr), directional is irradiance (W/m²), emission is radiance.
+
+use bvh_scene::{AreaLight, Light, Scene};
+use glam::{Vec2, Vec3};
+
+use brdf::Distribution1D;
+use brdf::warp::sample_uniform_triangle;
+
+/// A punctual light as seen from a shading point: the direction to it, the
+/// distance (`None` for directional), and the intensity term before the
+/// distance falloff — `I·spot(·)·window(d)` for point and spot (W/sr),
+/// irradiance for directional.
+#[derive(Clone, Copy, Debug)]
+pub struct PunctualSample {
+    pub wi: Vec3,
+    pub distance: Option<f32>,
+    pub intensity: Vec3,
+}
+
+/// `KHR_lights_punctual` range window: `clamp(1 − (d/range)⁴, 0, 1)` (the
+/// extension's recommended smooth cut-off; the `1/d²` is applied separately).
+pub fn range_window(d: f32, range: Option<f32>) -> f32 {
+    match range {
+        Some(r) if r > 0.0 => (1.0 - (d / r).powi(4)).clamp(0.0, 1.0),
+        _ => 1.0,
+    }
+}
+
+/// `KHR_lights_punctual` spot attenuation: with `cd = ⟨spot direction, −wi⟩`,
+/// `scale = 1/max(0.001, cos inner − cos outer)`, `offset = −cos outer · scale`,
+/// the factor is `clamp(cd·scale + offset, 0, 1)²`. The 0.001 is the extension's
+/// own guard against a zero-width transition (inner == outer).
+pub fn spot_factor(spot_dir: Vec3, wi: Vec3, inner: f32, outer: f32) -> f32 {
+    let cd = spot_dir.dot(-wi);
+    let scale = 1.0 / (inner.cos() - outer.cos()).max(0.001);
+    let offset = -outer.cos() * scale;
+    let a = (cd * scale + offset).clamp(0.0, 1.0);
+    a * a
+}
+
+/// The light's contribution geometry at `p`; `None` when it cannot reach `p`
+/// (outside the range or the cone, or at the light's own position).
+pub fn punctual_at(light: &Light, p: Vec3) -> Option<PunctualSample> {
+    match *light {
+        Light::Point {
+            position,
+            intensity,
+            range,
+        } => {
+            let v = position - p;
+            let d = v.length();
+            let wi = v.try_normalize()?;
+            let w = range_window(d, range);
+            (w > 0.0).then_some(PunctualSample {
+                wi,
+                distance: Some(d),
+                intensity: intensity * w,
+            })
+        }
+        Light::Spot {
+            position,
+            direction,
+            intensity,
+            inner_cone_angle,
+            outer_cone_angle,
+            range,
+        } => {
+            let v = position - p;
+            let d = v.length();
+            let wi = v.try_normalize()?;
+            let f = spot_factor(direction, wi, inner_cone_angle, outer_cone_angle)
+                * range_window(d, range);
+            (f > 0.0).then_some(PunctualSample {
+                wi,
+                distance: Some(d),
+                intensity: intensity * f,
+            })
+        }
+        Light::Directional {
+            direction,
+            irradiance,
+        } => Some(PunctualSample {
+            wi: (-direction).try_normalize()?,
+            distance: None,
+            intensity: irradiance,
+        }),
+    }
+}
+
+/// A point sampled on an emissive triangle.
+#[derive(Clone, Copy, Debug)]
+pub struct AreaSample {
+    /// Index into [`LightSet::area`].
+    pub light: usize,
+    pub point: Vec3,
+    /// Unit geometric normal of the emitter.
+    pub normal: Vec3,
+    pub wi: Vec3,
+    pub distance: f32,
+    /// Emitted radiance towards the shading point (zero from the back face of a
+    /// one-sided emitter).
+    pub radiance: Vec3,
+    /// Per solid angle at the shading point.
+    pub pdf: f32,
+}
+
+/// All lights of a scene, with the power distribution over emissive triangles.
+#[derive(Clone, Debug)]
+pub struct LightSet {
+    pub punctual: Vec<Light>,
+    pub area: Vec<AreaLight>,
+    area_vertices: Vec<[Vec3; 3]>,
+    area_normals: Vec<Vec3>,
+    area_distribution: Distribution1D,
+    /// Per scene triangle: index into `area`, or `u32::MAX` when not emissive.
+    area_of_primitive: Vec<u32>,
+}
+
+/// Marks a triangle that is not an area light.
+const NOT_EMISSIVE: u32 = u32::MAX;
+
+impl LightSet {
+    pub fn new(scene: &Scene) -> LightSet {
+        let area: Vec<AreaLight> = scene
+            .area_lights
+            .iter()
+            .copied()
+            .filter(|a| a.area > 0.0 && a.radiance.max_element() > 0.0)
+            .collect();
+        let mut area_of_primitive = vec![
+            NOT_EMISSIVE;
+            if area.is_empty() {
+                0
+            } else {
+                scene.triangle_count()
+            }
+        ];
+        for (i, a) in area.iter().enumerate() {
+            if let Some(slot) = area_of_primitive.get_mut(a.primitive as usize) {
+                *slot = i as u32;
+            }
+        }
+        // Pick triangles by emitted power (sum over RGB): pbrt-v4's PowerLightSampler.
+        let power: Vec<f32> = area.iter().map(|a| a.power.element_sum()).collect();
+        LightSet {
+            area_vertices: area.iter().map(|a| scene.triangle(a.primitive)).collect(),
+            area_normals: area
+                .iter()
+                .map(|a| scene.triangle_normal(a.primitive))
+                .collect(),
+            area_distribution: Distribution1D::new(&power),
+            area_of_primitive,
+            punctual: scene.lights.clone(),
+            area,
+        }
+    }
+
+    pub fn has_area(&self) -> bool {
+        !self.area.is_empty()
+    }
+
+    /// Index into [`Self::area`] of the emissive triangle `primitive`, if it is one.
+    pub fn area_index(&self, primitive: u32) -> Option<usize> {
+        match self.area_of_primitive.get(primitive as usize) {
+            Some(&i) if i != NOT_EMISSIVE => Some(i as usize),
+            _ => None,
+        }
+    }
+
+    /// Samples a point on an emissive triangle for shading point `p`:
+    /// triangle by power (`pmf`), point uniform on its area (`1/A`), density
+    /// converted to solid angle by `d² / |cos θ_l|` (pbrt-v4 §12.3.2, eq. 12.7).
+    pub fn sample_area(&self, p: Vec3, uc: f32, u: Vec2) -> Option<AreaSample> {
+        if self.area.is_empty() {
+            return None;
+        }
+        let pick = self.area_distribution.sample_discrete(uc);
+        let (i, pmf) = (pick.index, pick.pmf);
+        if pmf <= 0.0 {
+            return None;
+        }
+        let [a, b, c] = self.area_vertices[i];
+        let bary = sample_uniform_triangle(u);
+        let q = a * bary.x + b * bary.y + c * bary.z;
+        let v = q - p;
+        let d2 = v.length_squared();
+        let d = d2.sqrt();
+        let wi = v.try_normalize()?;
+        let n = self.area_normals[i];
+        let cos_l = n.dot(-wi);
+        let light = &self.area[i];
+        let radiance = if cos_l > 0.0 || light.double_sided {
+            light.radiance
+        } else {
+            Vec3::ZERO
+        };
+        let abs_cos = cos_l.abs();
+        if abs_cos <= 0.0 || !(d > 0.0) {
+            return None;
+        }
+        let pdf = pmf / light.area * d2 / abs_cos;
+        pdf.is_finite().then_some(AreaSample {
+            light: i,
+            point: q,
+            normal: n,
+            wi,
+            distance: d,
+            radiance,
+            pdf,
+        })
+    }
+
+    /// Solid-angle density with which [`Self::sample_area`] picks the point `q` on
+    /// area light `light` (normal `n`) seen from `p`.
+    pub fn area_pdf(&self, light: usize, p: Vec3, q: Vec3) -> f32 {
+        let Some(a) = self.area.get(light) else {
+            return 0.0;
+        };
+        let v = q - p;
+        let d2 = v.length_squared();
+        let Some(wi) = v.try_normalize() else {
+            return 0.0;
+        };
+        let abs_cos = self.area_normals[light].dot(wi).abs();
+        if abs_cos <= 0.0 {
+            return 0.0;
+        }
+        self.area_distribution.pmf(light) / a.area * d2 / abs_cos
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spot_falloff_follows_the_extension() {
+        let dir = Vec3::NEG_Y;
+        // On the axis: full; outside the outer cone: zero; between: smooth.
+        assert_eq!(spot_factor(dir, Vec3::Y, 0.2, 0.4), 1.0);
+        let wi_out = Vec3::new(0.5f32.sin(), 0.5f32.cos(), 0.0);
+        assert_eq!(spot_factor(dir, wi_out, 0.2, 0.4), 0.0);
+        let wi_mid = Vec3::new(0.3f32.sin(), 0.3f32.cos(), 0.0);
+        let expect = ((0.3f32.cos() - 0.4f32.cos()) / (0.2f32.cos() - 0.4f32.cos())).powi(2);
+        assert!((spot_factor(dir, wi_mid, 0.2, 0.4) - expect).abs() < 1e-5);
+    }
+
+    #[test]
+    fn range_window_cuts_off() {
+        assert_eq!(range_window(5.0, None), 1.0);
+        assert_eq!(range_window(2.0, Some(2.0)), 0.0);
+        assert!((range_window(1.0, Some(2.0)) - (1.0 - 1.0 / 16.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn directional_has_no_distance() {
+        let l = Light::Directional {
+            direction: Vec3::NEG_Y,
+            irradiance: Vec3::ONE,
+        };
+        let s = punctual_at(&l, Vec3::new(3.0, 0.0, 1.0)).unwrap();
+        assert_eq!(s.wi, Vec3::Y);
+        assert!(s.distance.is_none());
+    }
+}

@@ -1,0 +1,287 @@
+//! glTF PBR material → the lecture's coefficients and a physical BRDF.
+//!
+//! Every surface point gets two readings of one material: the lecture's
+//! coefficients (`Ka, Kd, Km, s`, lobe form) for the `discrete` integrator, and a
+//! physical, energy-conserving BRDF for the integral integrators. Both are
+//! derived so that **for point lights, `k = 0` and no ambient, `discrete` and
+//! `direct` agree exactly on the diffuse term** (`Kd = ρ/π`, LECTURE.md "How the
+//! two forms meet") and share the specular lobe's peak value `Km`.
+//!
+//! # Mapping table
+//!
+//! Notation: `c` = base colour (factor × texture × `COLOR_0`, RGB), `m` =
+//! metallic, `r` = roughness, `F₀ = 0.04` (dielectric reflectance at normal
+//! incidence, glTF spec appendix B), `norm(s)` = the lobe's normalisation:
+//! `(s+2)/(2π)` for the mirror form (Lafortune & Willems 1994, "Using the
+//! modified Phong reflectance model"), Giesen's exact factor
+//! `(s+2)(s+4)/(8π(2^(−s/2)+s))` for the half-vector form (Giesen 2009), as
+//! `brdf::PhongMirror` and `brdf::BlinnPhong` (`BlinnNorm::Exact`) define them:
+//! each normalized lobe has albedo exactly `ρs` at normal incidence, less elsewhere.
+//!
+//! | quantity | lecture extras present | derived from glTF PBR |
+//! |---|---|---|
+//! | diffuse albedo `ρd` | `min(π·Kd, 1)` | `c·(1−m)·(1 − F₀(1−r))` |
+//! | specular albedo `ρs` | `Km / norm(s)` (scaled so `ρd+ρs ≤ 1`) | `(1−m)·F₀·(1−r) + m·c` |
+//! | shininess `s` | `s` | `2/α² − 2`, `α = r²` (Walter et al. 2007 Beckmann↔Phong), clamped to `[0, 10⁴]` |
+//! | lobe form | extras' `lobe` | half-vector (the lecture's `α = acos⟨H,N⟩`) |
+//! | `Ka` | extras' `Ka` | `ρd` (LECTURE.md: `Ka = ρ` for Lambert in a uniform environment) |
+//! | `Kd` | extras' `Kd` | `ρd/π` |
+//! | `Km` | extras' `Km` | `ρs·norm(s)` |
+//! | physical BRDF | `ρd/π + ρs·norm(s)·cosˢα` | same |
+//!
+//! So `metallic = 0, roughness = 1` gives `ρs = 0`, `ρd = c`: pure Lambert with
+//! `ρ = baseColor`. A dielectric keeps `ρd + ρs ≤ 1` (for `c ≤ 1`); a metal has no
+//! diffuse part. The physical lobe `ρs·norm(s)·cosˢα` integrates (times `cos θ'`)
+//! to at most `ρs` (exactly `ρs` at normal incidence).
+//!
+//! Note: `brdf::LectureMaterial::physical` reads `Kd` as the Lambert albedo
+//! itself; this project's scenes write `Kd = ρ/π` (scenes/README.md, LECTURE.md
+//! "How the two forms meet"), so `render` maps extras with `ρd = π·Kd` here.
+
+use brdf::phong::{cos_alpha, mirror_normalization};
+use brdf::{BlinnNorm, BlinnPhong, Bsdf, Glossy, Lambert, Material, Mix, PhongMirror};
+use bvh_scene::{Hit, LobeForm, Scene};
+use glam::Vec3;
+
+use std::f32::consts::FRAC_1_PI as INV_PI;
+
+/// Dielectric reflectance at normal incidence (glTF 2.0 spec, appendix B).
+pub const DIELECTRIC_F0: f32 = 0.04;
+/// Upper clamp on the shininess: beyond it the lobe is a mirror at `f32` precision
+/// (`cos^s α` for `s = 10⁴` falls to 1/e at α ≈ 0.8°), and `powf` stays finite.
+pub const MAX_SHININESS: f32 = 1.0e4;
+
+/// The lecture's coefficients at a surface point (LECTURE.md, "Phong with distance").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LectureCoeffs {
+    pub ka: Vec3,
+    pub kd: Vec3,
+    pub km: Vec3,
+    pub s: f32,
+    pub lobe: LobeForm,
+}
+
+fn brdf_lobe(lobe: LobeForm) -> brdf::LobeForm {
+    match lobe {
+        LobeForm::HalfVector => brdf::LobeForm::HalfVector,
+        LobeForm::Mirror => brdf::LobeForm::Mirror,
+    }
+}
+
+impl LectureCoeffs {
+    /// `cosˢ α` of the lecture's lobe: `α = acos⟨H,N⟩` (half-vector) or the angle
+    /// between `V'` and the mirror of `V` (mirror form). Local frame, `z = N`.
+    pub fn lobe_cos_pow(&self, wo: Vec3, wi: Vec3) -> f32 {
+        let c = cos_alpha(brdf_lobe(self.lobe), wo, wi);
+        if c <= 0.0 {
+            0.0
+        } else if self.s == 0.0 {
+            1.0
+        } else {
+            c.powf(self.s)
+        }
+    }
+
+    /// The lecture's bracket `Kd·cos θ' + Km·cosˢ α` (LECTURE.md "Phong, the
+    /// standard model"); zero when either direction is below the horizon.
+    pub fn classic_bracket(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        if wo.z <= 0.0 || wi.z <= 0.0 {
+            return Vec3::ZERO;
+        }
+        self.kd * wi.z + self.km * self.lobe_cos_pow(wo, wi)
+    }
+}
+
+/// `norm(s)` of the mapping table.
+pub fn lobe_norm(lobe: LobeForm, s: f32) -> f32 {
+    match lobe {
+        LobeForm::Mirror => mirror_normalization(s),
+        LobeForm::HalfVector => BlinnNorm::Exact.factor(s),
+    }
+}
+
+/// The physical BRDF `ρd/π + ρs·norm(s)·cosˢα` as a `brdf::Material`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhysicalBsdf {
+    pub rho_d: Vec3,
+    pub rho_s: Vec3,
+    pub material: Material,
+}
+
+impl PhysicalBsdf {
+    pub fn new(rho_d: Vec3, rho_s: Vec3, s: f32, lobe: LobeForm) -> PhysicalBsdf {
+        let material = if rho_s.max_element() <= 0.0 {
+            Material::Lambert(Lambert::new(rho_d))
+        } else {
+            let glossy = match lobe {
+                LobeForm::Mirror => Glossy::Mirror(PhongMirror::new(rho_s, s)),
+                LobeForm::HalfVector => {
+                    Glossy::HalfVector(BlinnPhong::new(rho_s, s, BlinnNorm::Exact))
+                }
+            };
+            Material::Mix(Mix::new(Lambert::new(rho_d), glossy))
+        };
+        PhysicalBsdf {
+            rho_d,
+            rho_s,
+            material,
+        }
+    }
+
+    /// Albedo for the `albedo` AOV.
+    pub fn albedo(&self) -> Vec3 {
+        self.rho_d + self.rho_s
+    }
+
+    pub fn is_black(&self) -> bool {
+        self.rho_d.max_element() <= 0.0 && self.rho_s.max_element() <= 0.0
+    }
+
+    pub fn eval(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        self.material.eval(wo, wi)
+    }
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        self.material.pdf(wo, wi)
+    }
+    pub fn sample(&self, wo: Vec3, uc: f32, u: glam::Vec2) -> Option<brdf::BsdfSample> {
+        self.material.sample(wo, uc, u)
+    }
+}
+
+/// Both readings of the material at one surface point.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceMaterial {
+    pub lecture: LectureCoeffs,
+    pub bsdf: PhysicalBsdf,
+    /// Base colour (RGB), for the `albedo` integrator.
+    pub base_color: Vec3,
+}
+
+/// The mapping table applied at a hit.
+pub fn surface_material(scene: &Scene, hit: &Hit) -> SurfaceMaterial {
+    let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
+    let mat = scene.materials.get(hit.material as usize);
+    match mat.and_then(|m| m.lecture) {
+        Some(lp) => from_lecture(
+            LectureCoeffs {
+                ka: lp.ka,
+                kd: lp.kd,
+                km: lp.km,
+                s: lp.shininess.clamp(0.0, MAX_SHININESS),
+                lobe: lp.lobe,
+            },
+            base,
+        ),
+        None => {
+            let mr = scene.metallic_roughness(hit);
+            from_pbr(base, mr.x, mr.y)
+        }
+    }
+}
+
+/// Column "lecture extras present" of the table.
+pub fn from_lecture(lecture: LectureCoeffs, base_color: Vec3) -> SurfaceMaterial {
+    let rho_d = (std::f32::consts::PI * lecture.kd).clamp(Vec3::ZERO, Vec3::ONE);
+    let mut rho_s = (lecture.km / lobe_norm(lecture.lobe, lecture.s)).max(Vec3::ZERO);
+    // Energy conservation per channel: ρd + ρs ≤ 1 (LECTURE.md, "Energy bookkeeping").
+    let total = rho_d + rho_s;
+    for c in 0..3 {
+        if total[c] > 1.0 && rho_s[c] > 0.0 {
+            rho_s[c] = (1.0 - rho_d[c]).max(0.0);
+        }
+    }
+    SurfaceMaterial {
+        lecture,
+        bsdf: PhysicalBsdf::new(rho_d, rho_s, lecture.s, lecture.lobe),
+        base_color,
+    }
+}
+
+/// Column "derived from glTF PBR" of the table.
+pub fn from_pbr(base_color: Vec3, metallic: f32, roughness: f32) -> SurfaceMaterial {
+    let m = metallic.clamp(0.0, 1.0);
+    let r = roughness.clamp(0.0, 1.0);
+    let spec_dielectric = DIELECTRIC_F0 * (1.0 - r);
+    let rho_d = base_color * ((1.0 - m) * (1.0 - spec_dielectric));
+    let rho_s = Vec3::splat((1.0 - m) * spec_dielectric) + m * base_color;
+    let alpha = r * r;
+    // Walter et al. 2007, eq. 33 inverted: s = 2/α² − 2. α → 0 gives s → ∞ (clamped).
+    let s = if alpha > 0.0 {
+        (2.0 / (alpha * alpha) - 2.0).clamp(0.0, MAX_SHININESS)
+    } else {
+        MAX_SHININESS
+    };
+    let lobe = LobeForm::HalfVector;
+    let lecture = LectureCoeffs {
+        ka: rho_d,
+        kd: rho_d * INV_PI,
+        km: rho_s * lobe_norm(lobe, s),
+        s,
+        lobe,
+    };
+    SurfaceMaterial {
+        lecture,
+        bsdf: PhysicalBsdf::new(rho_d, rho_s, s, lobe),
+        base_color,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rough_dielectric_is_pure_lambert() {
+        let c = Vec3::new(0.2, 0.5, 0.9);
+        let m = from_pbr(c, 0.0, 1.0);
+        assert_eq!(m.bsdf.rho_s, Vec3::ZERO);
+        assert_eq!(m.bsdf.rho_d, c);
+        assert_eq!(m.lecture.kd, c * INV_PI);
+        assert!(matches!(m.bsdf.material, Material::Lambert(_)));
+        let wo = Vec3::new(0.3, 0.1, 0.9).normalize();
+        let wi = Vec3::new(-0.5, 0.2, 0.6).normalize();
+        assert!((m.bsdf.eval(wo, wi) - c * INV_PI).abs().max_element() < 1e-7);
+    }
+
+    #[test]
+    fn dielectric_conserves_energy() {
+        for &r in &[0.0, 0.3, 0.7, 1.0] {
+            let m = from_pbr(Vec3::ONE, 0.0, r);
+            assert!((m.bsdf.rho_d + m.bsdf.rho_s).max_element() <= 1.0 + 1e-6);
+        }
+    }
+
+    /// Extras with `Kd = ρ/π` give Lambert `ρ`; the physical lobe's peak equals `Km`.
+    #[test]
+    fn lecture_extras_meet_the_physical_model() {
+        for lobe in [LobeForm::Mirror, LobeForm::HalfVector] {
+            let km = Vec3::splat(0.4 * lobe_norm(lobe, 20.0));
+            let lec = LectureCoeffs {
+                ka: Vec3::splat(0.5),
+                kd: Vec3::splat(0.5 * INV_PI),
+                km,
+                s: 20.0,
+                lobe,
+            };
+            let m = from_lecture(lec, Vec3::ONE);
+            assert!((m.bsdf.rho_d - Vec3::splat(0.5)).abs().max_element() < 1e-6);
+            assert!((m.bsdf.rho_s - Vec3::splat(0.4)).abs().max_element() < 1e-6);
+            // wo = wi = N: f = ρd/π + Km (lobe at its peak).
+            let f = m.bsdf.eval(Vec3::Z, Vec3::Z);
+            assert!((f - (Vec3::splat(0.5 * INV_PI) + km)).abs().max_element() < 1e-4 * f.x);
+            // Lambert-only extras: the discrete bracket equals f·cos θ' (the meeting point).
+            let lam = from_lecture(
+                LectureCoeffs {
+                    km: Vec3::ZERO,
+                    ..lec
+                },
+                Vec3::ONE,
+            );
+            let wo = Vec3::new(0.3, 0.1, 0.9).normalize();
+            let wi = Vec3::new(-0.5, 0.2, 0.6).normalize();
+            let a = lam.lecture.classic_bracket(wo, wi);
+            let b = lam.bsdf.eval(wo, wi) * wi.z;
+            assert!((a - b).abs().max_element() <= 1e-6 * a.x);
+        }
+    }
+}
