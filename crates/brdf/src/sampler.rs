@@ -77,10 +77,11 @@ impl Pcg32 {
         let (mut cur_mult, mut cur_plus) = (PCG_MULT, self.inc);
         let (mut acc_mult, mut acc_plus) = (1u64, 0u64);
         while delta > 0 {
-            if delta & 1 == 1 {
-                acc_mult = acc_mult.wrapping_mul(cur_mult);
-                acc_plus = acc_plus.wrapping_mul(cur_mult).wrapping_add(cur_plus);
-            }
+            // Branch-free select on the low bit (the bits of a sample index are random).
+            let mask = 0u64.wrapping_sub(delta & 1);
+            acc_mult = (acc_mult.wrapping_mul(cur_mult) & mask) | (acc_mult & !mask);
+            acc_plus = (acc_plus.wrapping_mul(cur_mult).wrapping_add(cur_plus) & mask)
+                | (acc_plus & !mask);
             cur_plus = cur_mult.wrapping_add(1).wrapping_mul(cur_plus);
             cur_mult = cur_mult.wrapping_mul(cur_mult);
             delta >>= 1;
@@ -154,9 +155,8 @@ pub fn sobol_dim1(index: u32) -> u32 {
     let mut i = index;
     let mut j = 0;
     while i != 0 {
-        if i & 1 == 1 {
-            x ^= SOBOL_DIM1[j];
-        }
+        // Branch-free: XOR the direction number where the index bit is set.
+        x ^= SOBOL_DIM1[j] & 0u32.wrapping_sub(i & 1);
         i >>= 1;
         j += 1;
     }
