@@ -44,6 +44,30 @@ pub(crate) fn params(preset: BuildPreset) -> BvhBuildParams {
     }
 }
 
+/// Padding of every primitive box. obvhs' slab test rounds in both directions, so
+/// a ray grazing a box that is flat along an axis (an axis-aligned wall: zero
+/// thickness) can miss it by one rounding — the brute-force test found such a
+/// ray in the Cornell box. Each slab distance `(b − o)·(1/d)` is off by at most
+/// about `ulp(b) + ulp(o) + 2u·|b − o|` in units of `|1/d|` (u = 2⁻²⁴), i.e. below
+/// `4u·(C + D)` with `C` the largest coordinate magnitude and `D` the scene
+/// diagonal. Padding boxes by twice that, `8u·(C + D)`, puts the true hit point
+/// strictly inside every slab by more than the rounding error. Scale-aware: it
+/// grows with the coordinates, as the error does.
+fn box_padding(triangles: &[Triangle]) -> f32 {
+    let mut bounds = Aabb::empty();
+    for t in triangles {
+        bounds = bounds.union(&t.aabb());
+    }
+    let c = bounds.min.abs().max(bounds.max.abs()).max_element();
+    let d = bounds.diagonal().length();
+    let u = f32::EPSILON / 2.0;
+    8.0 * u * (c + d)
+}
+
+fn padded(aabb: &Aabb, pad: f32) -> Aabb {
+    Aabb::new(aabb.min - pad, aabb.max + pad)
+}
+
 pub(crate) enum Accel {
     Cw(CwBvh),
     Bin(Bvh2),
@@ -58,6 +82,7 @@ impl Accel {
     ) -> (Accel, Duration) {
         let config = params(preset);
         let start = Instant::now();
+        let pad = box_padding(triangles);
         let mut bvh2 = if config.pre_split {
             let mut largest_half_area = 0.0f32;
             let mut avg_area = 0.0f32;
@@ -80,6 +105,9 @@ impl Accel {
                 avg_area,
                 largest_half_area,
             );
+            for aabb in &mut aabbs {
+                *aabb = padded(aabb, pad);
+            }
             PlocBuilder::with_capacity(aabbs.len()).build(
                 config.ploc_search_distance,
                 &aabbs,
@@ -88,9 +116,10 @@ impl Accel {
                 config.search_depth_threshold,
             )
         } else {
+            let aabbs: Vec<Aabb> = triangles.iter().map(|t| padded(&t.aabb(), pad)).collect();
             PlocBuilder::with_capacity(triangles.len()).build(
                 config.ploc_search_distance,
-                triangles,
+                &aabbs,
                 (0..triangles.len() as u32).collect(),
                 config.sort_precision,
                 config.search_depth_threshold,

@@ -49,6 +49,26 @@ pub struct Scene {
     /// Per material: the alpha cutoff when `alphaMode` is MASK.
     cutoffs: Vec<Option<f32>>,
     any_masked: bool,
+    /// Power of two by which BVH and slot coordinates are scaled (see [`bvh_scale`]).
+    scale: f32,
+}
+
+/// obvhs' CWBVH node test clamps the entry distance to at least `1e-4` (absolute,
+/// `cwbvh::node::EPSILON`), so it misses every hit closer than 10⁻⁴ units to the
+/// ray origin: 1 % of the width of MetalRoughSpheresNoTextures (a 1 cm scene).
+/// The BVH therefore lives in a frame scaled by `S = 2ᵏ` chosen so the largest
+/// coordinate magnitude is about 2²⁰: multiplying by a power of two is exact in
+/// floating point, and so is every step of the ray–triangle test (t scales by S,
+/// barycentrics are unchanged), so results equal the unscaled ones bit for bit,
+/// while the 10⁻⁴ window shrinks to ~10⁻¹⁰ of the scene size. Products in the
+/// triangle test stay below (2²⁰)³ = 2⁶⁰, far from f32 overflow.
+fn bvh_scale(positions: &[Vec3]) -> f32 {
+    let c = positions
+        .iter()
+        .fold(0.0f32, |m, p| m.max(p.abs().max_element()))
+        .max(f32::MIN_POSITIVE);
+    let k = (20 - c.log2().ceil() as i32).clamp(-60, 60);
+    2.0f32.powi(k)
 }
 
 fn vec3a(v: Vec3) -> Vec3A {
@@ -97,12 +117,13 @@ impl Scene {
         let mut geometry = geometry;
         let records = std::mem::take(&mut geometry.triangles);
         let p = &geometry.positions;
+        let scale = bvh_scale(p);
         let input: Vec<Triangle> = records
             .iter()
             .map(|r| Triangle {
-                v0: vec3a(p[r.vertices[0] as usize]),
-                v1: vec3a(p[r.vertices[1] as usize]),
-                v2: vec3a(p[r.vertices[2] as usize]),
+                v0: vec3a(p[r.vertices[0] as usize] * scale),
+                v1: vec3a(p[r.vertices[1] as usize] * scale),
+                v2: vec3a(p[r.vertices[2] as usize] * scale),
             })
             .collect();
         let (mut accel, build_time) = Accel::build(&input, options.preset, layout);
@@ -253,6 +274,7 @@ impl Scene {
             geometry,
             cutoffs,
             any_masked,
+            scale,
         };
         stats.memory_bytes = scene.memory_bytes();
         scene.stats = stats;
@@ -302,15 +324,28 @@ impl Scene {
         t
     }
 
+    /// `ray` in the BVH frame: origin and t range times the scale, direction kept.
+    #[inline]
+    fn to_bvh(&self, ray: &Ray) -> Ray {
+        Ray {
+            origin: ray.origin * self.scale,
+            direction: ray.direction,
+            inv_direction: ray.inv_direction,
+            tmin: ray.tmin * self.scale,
+            tmax: ray.tmax * self.scale,
+        }
+    }
+
     /// Closest hit along `ray` within `[ray.tmin, ray.tmax]`; alpha-masked
     /// fragments are skipped.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let mut hit = RayHit::none();
+        let r = self.to_bvh(ray);
         if self
             .accel
-            .closest(*ray, &mut hit, |r, slot| self.test(r, slot))
+            .closest(r, &mut hit, |r, slot| self.test(r, slot))
         {
-            Some(self.make_hit(ray, hit.primitive_id as usize, hit.t))
+            Some(self.make_hit(&r, hit.primitive_id as usize, hit.t))
         } else {
             None
         }
@@ -322,12 +357,13 @@ impl Scene {
         if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {
             return false;
         }
-        let ray = Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max);
+        let ray = self.to_bvh(&Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max));
         !self.accel.miss(ray, |r, slot| self.test(r, slot))
     }
 
     /// Closest hit by testing every triangle: the oracle for BVH tests.
     pub fn intersect_brute_force(&self, ray: &Ray) -> Option<Hit> {
+        let ray = &self.to_bvh(ray);
         let mut best = (ray.tmax, usize::MAX);
         for slot in 0..self.slots.len() {
             let t = self.test(ray, slot);
@@ -343,10 +379,11 @@ impl Scene {
         if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {
             return false;
         }
-        let ray = Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max);
-        (0..self.slots.len()).any(|slot| self.test(&ray, slot) < t_max)
+        let ray = self.to_bvh(&Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max));
+        (0..self.slots.len()).any(|slot| self.test(&ray, slot) < ray.tmax)
     }
 
+    /// `ray` and `t` are in the BVH frame.
     fn make_hit(&self, ray: &Ray, slot: usize, t: f32) -> Hit {
         let tri = self.tri_of_slot(slot);
         let rec = &self.tris[tri];
@@ -372,7 +409,7 @@ impl Scene {
             g.uvs[i0] * b0 + g.uvs[i1] * b.x + g.uvs[i2] * b.y
         };
         Hit {
-            t,
+            t: t / self.scale,
             point,
             geometric_normal: ng,
             front_face: d.dot(ng) < 0.0,
