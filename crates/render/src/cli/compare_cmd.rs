@@ -6,7 +6,7 @@ use render::RenderControl;
 use super::args::CompareArgs;
 use super::exit::{Exit, Failure};
 use super::progress::Progress;
-use super::render_cmd::{checked_outputs, checked_settings, summary, write_images};
+use super::render_cmd::{checked_outputs, checked_settings, render_failure, summary, write_images};
 use super::scene::{check_camera, default_output, print_warnings};
 use super::settings::{against, integrator_name};
 use super::signals::Interrupts;
@@ -46,7 +46,7 @@ pub fn run(args: &CompareArgs) -> Result<Exit, Failure> {
     };
     let result = render::compare(&scene, &settings, integral, &control);
     progress.finish();
-    let output = result?;
+    let output = result.map_err(render_failure)?;
     print_warnings(&output.stats.warnings);
 
     let name = format!("compare: discrete vs {}", integrator_name(integral));

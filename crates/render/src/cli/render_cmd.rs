@@ -23,6 +23,15 @@ pub fn checked_settings(opts: &RenderOptions) -> Result<RenderSettings, Failure>
     Ok(settings)
 }
 
+/// A setting the library rejects once it knows the scene (an empty crop, an
+/// unknown camera) is a usage error; anything else a runtime error.
+pub fn render_failure(e: render::RenderError) -> Failure {
+    match e {
+        render::RenderError::Settings(s) => Failure::usage(s),
+        other => Failure::from(other),
+    }
+}
+
 /// Output paths must be writable before any work is done.
 pub fn checked_outputs(out: &OutputOptions, exr: &Path) -> Result<(), Failure> {
     check_output_dir(exr)?;
@@ -66,7 +75,7 @@ pub fn run(
     };
     let result = render::render(&scene, &settings, &control);
     progress.finish();
-    let output = result?;
+    let output = result.map_err(render_failure)?;
     print_warnings(&output.stats.warnings);
 
     let name = integrator_name(settings.integrator);
