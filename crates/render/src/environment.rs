@@ -258,8 +258,10 @@ mod tests {
         for i in 0..n {
             s.start_pixel_sample(UVec2::ZERO, i);
             let es = env.sample(s.next_2d()).expect("non-black map samples");
+            // The round trip uv → direction → uv in f32 loses ~1e-3 relative in sin θ
+            // near the poles (asin of y ≈ 1); 1e-2 is far below a wrong-cell error (×10).
             assert!(
-                (es.pdf - env.pdf(es.wi)).abs() <= 1e-3 * es.pdf,
+                (es.pdf - env.pdf(es.wi)).abs() <= 1e-2 * es.pdf,
                 "{} {}",
                 es.pdf,
                 env.pdf(es.wi)

@@ -124,7 +124,9 @@ pub struct LightSet {
 const NOT_EMISSIVE: u32 = u32::MAX;
 
 impl LightSet {
-    pub fn new(scene: &Scene) -> LightSet {
+    /// `drop_default_light`: leave out `bvh_scene`'s default light (added to scenes
+    /// without lights) — used when an environment lights the scene instead.
+    pub fn new(scene: &Scene, drop_default_light: bool) -> LightSet {
         let area: Vec<AreaLight> = scene
             .area_lights
             .iter()
@@ -154,7 +156,11 @@ impl LightSet {
                 .collect(),
             area_distribution: Distribution1D::new(&power),
             area_of_primitive,
-            punctual: scene.lights.clone(),
+            punctual: if drop_default_light && scene.lights == [bvh_scene::default_light()] {
+                Vec::new()
+            } else {
+                scene.lights.clone()
+            },
             area,
         }
     }

@@ -158,9 +158,18 @@ pub(crate) fn prepare<'a>(
     let camera = CameraModel::new(&cam, w, h);
     let environment = resolve_environment(scene, &settings.environment)?;
     let warnings = Vec::new();
+    // bvh-scene adds its default light to every scene without lights; a scene
+    // lit by an environment (e.g. the furnace) must not get it (scenes/README.md).
+    let only_default_light = scene.lights == [bvh_scene::default_light()]
+        && scene
+            .stats
+            .warnings
+            .iter()
+            .any(|w| w.contains("default directional light"));
+    let drop_default = only_default_light && !environment.is_black();
     let ctx = SceneContext {
         scene,
-        lights: LightSet::new(scene),
+        lights: LightSet::new(scene, drop_default),
         environment,
         ambient: settings
             .ambient
