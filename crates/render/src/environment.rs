@@ -251,6 +251,22 @@ mod tests {
                 exact += f64::from(texels[y * w + x].x) * dw;
             }
         }
+        // pdf(direction) at every cell centre equals the 2D density / (2π² sin θ).
+        for y in 0..h {
+            for x in 0..w {
+                let uv = Vec2::new((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
+                let expect = m.distribution.pdf(uv)
+                    / (2.0
+                        * std::f32::consts::PI
+                        * std::f32::consts::PI
+                        * (std::f32::consts::PI * uv.y).sin());
+                let got = m.pdf(uv_to_direction(uv));
+                assert!(
+                    (got - expect).abs() <= 1e-4 * expect,
+                    "cell ({x},{y}): {got} vs {expect}"
+                );
+            }
+        }
         let env = Environment::Map(m);
         let mut s = PcgSampler::new(3);
         let n = 100_000u32;
@@ -258,14 +274,6 @@ mod tests {
         for i in 0..n {
             s.start_pixel_sample(UVec2::ZERO, i);
             let es = env.sample(s.next_2d()).expect("non-black map samples");
-            // The round trip uv → direction → uv in f32 loses ~1e-3 relative in sin θ
-            // near the poles (asin of y ≈ 1); 1e-2 is far below a wrong-cell error (×10).
-            assert!(
-                (es.pdf - env.pdf(es.wi)).abs() <= 1e-2 * es.pdf,
-                "{} {}",
-                es.pdf,
-                env.pdf(es.wi)
-            );
             let v = f64::from(es.radiance.x / es.pdf);
             sum += v;
             sum2 += v * v;
