@@ -332,8 +332,6 @@ fn tiny_render(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
         "24",
         "--height",
         "16",
-        "--threads",
-        "2",
         "-o",
         path_str(&exr),
     ];
@@ -467,6 +465,36 @@ fn diff_of_a_file_with_itself_is_zero() {
     let o = render(&["diff", path_str(&exr), path_str(&exr)]);
     assert_eq!(o.status.code(), Some(0));
     assert!(stdout(&o).contains("RMSE"));
+}
+
+#[test]
+fn same_seed_same_pixels_for_any_thread_count_and_options_are_honoured() {
+    let dir = tmp("threads");
+    let one = tiny_render(&dir, "t1.exr", &["--threads", "1", "--seed", "7"]);
+    let two = tiny_render(&dir, "t2.exr", &["--threads", "2", "--seed", "7"]);
+    let o = render(&["diff", path_str(&one), path_str(&two), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).expect("JSON");
+    for l in v.as_array().expect("layers") {
+        assert_eq!(l["max_abs"].as_f64(), Some(0.0), "layer {}", l["layer"]);
+    }
+    // Half floats, another compression, a crop: still a valid EXR with the
+    // full frame as display window.
+    let half = tiny_render(
+        &dir,
+        "half.exr",
+        &[
+            "--half",
+            "--compression",
+            "piz",
+            "--cropwindow",
+            "0,0.5,0.25,1",
+        ],
+    );
+    let h = exr_header(&half);
+    assert!(h.has_channels(&["R", "G", "B", "A"]));
+    assert_eq!(h.display, (24, 16));
+    assert_pixels_finite(&half);
 }
 
 #[test]

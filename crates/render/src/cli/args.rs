@@ -206,6 +206,11 @@ pub struct RenderOptions {
     /// 0 ≤ x0 < x1 ≤ 1, 0 ≤ y0 < y1 ≤ 1, y down.
     #[arg(long, value_name = "x0,x1,y0,y1", value_parser = parse::crop)]
     pub cropwindow: Option<parse::CropArg>,
+    /// Pixel filter: `box` (the mean over the pixel square) or `gaussian[:RADIUS]`
+    /// (truncated Gaussian, standard deviation RADIUS/2 pixels; RADIUS 1.5 if
+    /// omitted) [default: box].
+    #[arg(long, value_name = "box|gaussian[:R]", value_parser = parse::filter)]
+    pub filter: Option<render::PixelFilter>,
     /// Stop after this many seconds (at a tile boundary); the EXR is marked partial
     /// and the exit status stays 0.
     #[arg(long, value_name = "SECONDS", value_parser = parse::seconds)]
@@ -308,6 +313,21 @@ pub enum PresetArg {
 mod tests {
     use super::*;
     use clap::CommandFactory;
+
+    /// The `[default: …]` texts above restate the library's defaults; this
+    /// catches them drifting apart.
+    #[test]
+    fn help_defaults_are_the_library_defaults() {
+        let d = render::RenderSettings::default();
+        assert_eq!(d.integrator, render::IntegratorKind::Direct);
+        assert_eq!(d.strategy, render::Strategy::Cosine);
+        assert_eq!(d.sampler, render::SamplerKind::Sobol);
+        assert_eq!((d.spp, d.seed, d.shadows), (16, 0, true));
+        assert_eq!((d.max_depth, d.threads), (None, None));
+        assert_eq!(d.filter, render::PixelFilter::Box);
+        assert_eq!((d.width, d.height), (None, None));
+        assert_eq!(render::camera::DEFAULT_HEIGHT, 512);
+    }
 
     #[test]
     fn clap_definition_is_consistent() {

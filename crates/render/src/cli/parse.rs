@@ -5,6 +5,7 @@ use std::time::Duration;
 
 use bvh_scene::CameraSelector;
 use glam::Vec3;
+use render::PixelFilter;
 
 /// `NAME|INDEX`: all ASCII digits is an index in node order, anything else a name.
 pub fn camera(s: &str) -> Result<CameraSelector, String> {
@@ -87,6 +88,28 @@ pub fn crop(s: &str) -> Result<CropArg, String> {
     Ok(CropArg { x0, x1, y0, y1 })
 }
 
+/// Radius of `gaussian` without one, pixels (pbrt-v4's default Gaussian radius).
+const DEFAULT_GAUSSIAN_RADIUS: f32 = 1.5;
+
+/// `box`, `gaussian` or `gaussian:RADIUS` (RADIUS > 0, pixels).
+pub fn filter(s: &str) -> Result<PixelFilter, String> {
+    match s.split_once(':') {
+        None if s == "box" => Ok(PixelFilter::Box),
+        None if s == "gaussian" => Ok(PixelFilter::Gaussian {
+            radius: DEFAULT_GAUSSIAN_RADIUS,
+        }),
+        Some(("gaussian", r)) => {
+            let radius = finite(r)?;
+            if radius > 0.0 {
+                Ok(PixelFilter::Gaussian { radius })
+            } else {
+                Err(format!("gaussian radius `{r}` must be > 0"))
+            }
+        }
+        _ => Err(format!("`{s}`: expected box, gaussian or gaussian:RADIUS")),
+    }
+}
+
 /// Seconds > 0 (fractions allowed).
 pub fn seconds(s: &str) -> Result<Duration, String> {
     let v: f64 = s
@@ -132,6 +155,22 @@ mod tests {
         assert!(crop("0.6,0.5,0,1").is_err(), "reversed");
         assert!(crop("0,1.5,0,1").is_err(), "outside");
         assert!(crop("0,1,0").is_err(), "three values");
+    }
+
+    #[test]
+    fn filters() {
+        assert_eq!(filter("box"), Ok(PixelFilter::Box));
+        assert_eq!(
+            filter("gaussian"),
+            Ok(PixelFilter::Gaussian { radius: 1.5 })
+        );
+        assert_eq!(
+            filter("gaussian:2"),
+            Ok(PixelFilter::Gaussian { radius: 2.0 })
+        );
+        assert!(filter("gaussian:0").is_err());
+        assert!(filter("gaussian:").is_err());
+        assert!(filter("mitchell").is_err());
     }
 
     #[test]

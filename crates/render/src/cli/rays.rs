@@ -82,14 +82,14 @@ fn source_primitive(_scene: &Scene, bvh_primitive: u32) -> u32 {
 }
 
 fn parse_rays(bytes: &[u8]) -> anyhow::Result<Vec<Ray>> {
-    if bytes.len() % RAY_BYTES != 0 {
+    let chunks = bytes.chunks_exact(RAY_BYTES);
+    if !chunks.remainder().is_empty() {
         return Err(anyhow!(
             "{} bytes is not a whole number of {RAY_BYTES}-byte rays",
             bytes.len()
         ));
     }
-    bytes
-        .chunks_exact(RAY_BYTES)
+    chunks
         .enumerate()
         .map(|(i, chunk)| {
             let f = |k: usize| {

@@ -73,6 +73,9 @@ pub fn render_settings(o: &RenderOptions) -> RenderSettings {
             y1: c.y1,
         };
     }
+    if let Some(f) = o.filter {
+        s.filter = f;
+    }
     if o.time_limit.is_some() {
         s.time_limit = o.time_limit;
     }
