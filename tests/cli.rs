@@ -528,6 +528,7 @@ fn info_json_parses_and_counts_the_cornell_box() {
 fn compare_writes_the_three_layer_groups_and_metrics() {
     let dir = tmp("compare");
     let exr = dir.join("cmp.exr");
+    let png = dir.join("cmp.png");
     let cornell = scene("cornell-box-point.gltf");
     let o = render(&[
         "compare",
@@ -541,8 +542,11 @@ fn compare_writes_the_three_layer_groups_and_metrics() {
         "--json",
         "-o",
         path_str(&exr),
+        "--preview",
+        path_str(&png),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(png.is_file(), "compare preview written");
     let v: serde_json::Value =
         serde_json::from_str(stdout(&o).trim()).expect("compare --json is JSON");
     assert!(v.as_array().is_some_and(|a| !a.is_empty()), "{v}");

@@ -52,6 +52,8 @@ pub fn run(args: &CompareArgs) -> Result<Exit, Failure> {
     let name = format!("compare: discrete vs {}", integrator_name(integral));
     write_images(
         &output.film,
+        // The preview shows the integral image.
+        "integral",
         &output.stats,
         &settings,
         &name,

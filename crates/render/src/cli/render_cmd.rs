@@ -81,6 +81,7 @@ pub fn run(
     let name = integrator_name(settings.integrator);
     write_images(
         &output.film,
+        "",
         &output.stats,
         &settings,
         name,
@@ -95,9 +96,12 @@ pub fn run(
     Ok(stopped.unwrap_or(Exit::Success))
 }
 
-/// The EXR (temporary name + rename, in the library) and the optional preview.
+/// The EXR (temporary name + rename, in the library) and the optional preview
+/// of `preview_layer` (`""` = the beauty).
+#[allow(clippy::too_many_arguments)]
 pub fn write_images(
     film: &Film,
+    preview_layer: &str,
     stats: &RenderStats,
     settings: &RenderSettings,
     integrator: &str,
@@ -116,7 +120,7 @@ pub fn write_images(
     };
     render::write_exr(exr, film, compression(out.compression), out.half, &meta)?;
     if let Some(png) = &out.preview {
-        render::write_png_preview(png, film, "", out.exposure, tonemap(out.tonemap))?;
+        render::write_png_preview(png, film, preview_layer, out.exposure, tonemap(out.tonemap))?;
     }
     Ok(())
 }
