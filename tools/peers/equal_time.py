@@ -34,7 +34,7 @@ PIXELS = 256 * 256
 
 def run_project(a, spp, out):
     cmd = [a.render, a.scene, "--integrator", "path", "--spp", str(spp), "--width", "256", "--height", "256",
-           "--threads", str(a.threads), "--out", out] + a.project_args
+           "--threads", str(a.threads), "--output", out] + a.project_args
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         sys.stderr.write(r.stderr)
