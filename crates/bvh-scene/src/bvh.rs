@@ -164,8 +164,14 @@ impl Accel {
     /// its primitives by it (so the mapping is no longer needed; kept small).
     pub(crate) fn drop_primitive_indices(&mut self) {
         match self {
-            Accel::Cw(b) => b.primitive_indices = Vec::new(),
-            Accel::Bin(b) => b.primitive_indices = Vec::new(),
+            Accel::Cw(b) => {
+                b.primitive_indices = Vec::new();
+                b.nodes.shrink_to_fit();
+            }
+            Accel::Bin(b) => {
+                b.primitive_indices = Vec::new();
+                b.nodes.shrink_to_fit();
+            }
         }
     }
 

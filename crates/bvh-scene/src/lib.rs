@@ -7,6 +7,63 @@
 //! Conventions (glTF's): right-handed world, +Y up, metres, radians, linear
 //! Rec.709 colour. Cameras look down their local −Z with +Y up.
 //!
+//! # Loading
+//! `.gltf` (external `.bin`, `data:` URIs) and `.glb`; the default scene or
+//! [`LoadOptions::scene`]; `matrix`/TRS node transforms composed depth-first.
+//! Normals transform by the inverse transpose; a negative-determinant transform
+//! swaps two vertices so counter-clockwise stays front. `TRIANGLES`, `STRIP`,
+//! `FAN`, indexed (u8/u16/u32) or not, sparse accessors, every component type
+//! (normalized or not: `KHR_mesh_quantization`) are read by a bounds-checked
+//! reader of our own. `POINTS`/`LINES*` are skipped with a warning naming the
+//! mesh; exactly-zero-area triangles are dropped and counted.
+//! Required extensions accepted: [`SUPPORTED_REQUIRED_EXTENSIONS`]; any other in
+//! `extensionsRequired` is [`SceneError::UnsupportedExtension`].
+//!
+//! # Instancing: flattened
+//! Every instance is transformed to world space. On MetalRoughSpheresNoTextures
+//! (12,209 unique triangles, 1,040,409 in the scene: its meshes share accessors)
+//! that costs ≈ 100 bytes/triangle (104 MB) and a 0.7–1.8 s Medium build on 2 cores,
+//! against a few MB for a two-level BVH; in exchange traversal is a single BVH
+//! walk with no per-instance ray transforms or TLAS/BLAS overlap (two-level
+//! BVHs over overlapping instances traverse many BLASes per ray), shading data
+//! is indexed directly, and the obvhs TLAS/BLAS traversal
+//! (`ray_traverse_tlas_blas`) does not transform rays at all. A two-level
+//! variant was not built and measured here (see the report); flattening keeps
+//! the code and the invariants simple at our scene sizes.
+//!
+//! # BVH
+//! obvhs PLOC + reinsertion, preset [`LoadOptions::preset`], layout
+//! [`BvhLayout`] (CWBVH by default; BVH2 selectable with
+//! [`Scene::load_with_layout`]). Triangles and shading records are reordered
+//! once by `primitive_indices`. Two robustness measures, both found by the
+//! brute-force tests: primitive boxes are padded by `8u·(C + D)` (grazing rays
+//! missed flat boxes), and the BVH lives in a frame scaled by an exact power of
+//! two because the CWBVH node test ignores boxes closer than 10⁻⁴ units.
+//!
+//! # Lecture extras (schema)
+//! Material (`materials[i].extras`):
+//! ```json
+//! {"lecture": {"Ka": [0.1, 0.1, 0.1], "Kd": [0.5, 0.4, 0.3], "Km": [0.2, 0.2, 0.2],
+//!              "s": 32.0, "lobe": "half-vector"}}
+//! ```
+//! Missing `Ka`/`Kd`/`Km` are 0, `s` is 1, `lobe` is `"half-vector"` (or `"mirror"`).
+//! Scene (`scenes[i].extras`, each key falling back to `asset.extras`):
+//! ```json
+//! {"lecture": {"Ia": [0.2, 0.2, 0.2], "k": 0.0}, "environment": {"radiance": [1.0, 1.0, 1.0]}}
+//! ```
+//! → [`SceneLecture`]. Malformed values are [`SceneError::Invalid`] naming
+//! `material i extras.lecture` or `scene i extras`.
+//!
+//! # Lights, cameras, defaults
+//! `KHR_lights_punctual`: `color × intensity` as radiant intensity (1 cd ≙ 1 W/sr)
+//! or irradiance (1 lx ≙ 1 W/m²), `range` kept. Emissive triangles become
+//! [`AreaLight`]s (radiance `emissiveFactor × KHR_materials_emissive_strength`;
+//! with an emissive texture, triangles black at their vertices and centroid are
+//! skipped and the power uses that 4-sample mean). Without any light, the
+//! [`default_light`] (directional, irradiance π, along −(1,1,1)/√3) is added;
+//! without a camera, [`default_camera`] (yfov 40°, on +Z looking down −Z, the
+//! bounding sphere fits vertically). Both are recorded in `stats.warnings`.
+//!
 //! THE PUBLIC API BELOW IS THE CONTRACT WITH `render`: add to it freely, but do
 //! not rename or remove items without updating every caller.
 

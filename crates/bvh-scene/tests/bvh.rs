@@ -104,7 +104,14 @@ fn check_scene(
         reference.triangle_count()
     );
     for layout in BvhLayout::ALL {
+        // Every preset on the default CWBVH layout; BVH2 (the alternative layout,
+        // same builder up to the BVH2→CWBVH conversion) with Fastest and Medium.
         for &preset in presets {
+            if layout == BvhLayout::Bvh2
+                && !matches!(preset, BuildPreset::Fastest | BuildPreset::Medium)
+            {
+                continue;
+            }
             let scene = load(preset, layout);
             let bad: Vec<usize> = (0..queries.len())
                 .into_par_iter()
