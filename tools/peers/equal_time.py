@@ -24,6 +24,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import subprocess
 import sys
 
@@ -35,7 +36,9 @@ PIXELS = 256 * 256
 def run_project(a, spp, out):
     cmd = [a.render, a.scene, "--integrator", "path", "--spp", str(spp), "--width", "256", "--height", "256",
            "--threads", str(a.threads), "--output", out] + a.project_args
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     r = subprocess.run(cmd, capture_output=True, text=True)
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode != 0:
         sys.stderr.write(r.stderr)
         raise SystemExit(f"project render failed: {' '.join(cmd)}")
@@ -44,8 +47,10 @@ def run_project(a, spp, out):
         sys.stderr.write(r.stderr)
         raise SystemExit("cannot find the render time in the project's summary line")
     s = float(m.group(1))
+    # CPU time of the whole process (load, render, EXR write): an upper bound of the render's.
+    cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
     return {"engine": "project path", "spp": spp, "seconds": s, "samples_per_s": PIXELS * spp / s,
-            "out": out, "command": " ".join(cmd)}
+            "cpu_seconds": cpu, "samples_per_cpu_s": PIXELS * spp / cpu, "out": out, "command": " ".join(cmd)}
 
 
 def run_mitsuba(a, variant, spp, out):
@@ -59,7 +64,8 @@ def run_mitsuba(a, variant, spp, out):
         raise SystemExit(f"mitsuba failed: {' '.join(cmd)}")
     rec = json.loads(r.stdout.strip().splitlines()[-1])
     return {"engine": f"mitsuba {variant}", "spp": spp, "seconds": rec["seconds"],
-            "samples_per_s": rec["samples_per_s"], "out": out, "command": " ".join(cmd)}
+            "samples_per_s": rec["samples_per_s"], "cpu_seconds": rec["cpu_seconds"],
+            "samples_per_cpu_s": rec["samples_per_cpu_s"], "out": out, "command": " ".join(cmd)}
 
 
 def errors(a, files):
@@ -111,16 +117,17 @@ def main(argv=None):
             print(json.dumps(r), flush=True)
     print()
     print(f"load average {load0:.2f} -> {load1:.2f}; reference {a.reference}")
-    print("| phase | engine | spp | seconds | M samples/s | RMSE | relMSE | MSE×s | mean RGB |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| phase | engine | spp | seconds | M samples/s | M samples/CPU-s | RMSE | relMSE | MSE×s | mean RGB |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         m = ", ".join(f"{x:.4f}" for x in r["mean_rgb"])
         print(f"| {r['phase']} | {r['engine']} | {r['spp']} | {r['seconds']:.2f} | {r['samples_per_s'] / 1e6:.3f} | "
-              f"{r['rmse']:.5f} | {r['rel_mse']:.3e} | {r['mse_x_seconds']:.3e} | {m} |")
+              f"{r['samples_per_cpu_s'] / 1e6:.3f} | {r['rmse']:.5f} | {r['rel_mse']:.3e} | {r['mse_x_seconds']:.3e} | {m} |")
     if "project" in speed:
         for e in engines:
             if e != "project":
-                print(f"speed ratio project / {e}: {speed['project']['samples_per_s'] / speed[e]['samples_per_s']:.2f}x")
+                print(f"speed ratio project / {e}: {speed['project']['samples_per_s'] / speed[e]['samples_per_s']:.2f}x"
+                      f" (per CPU-second: {speed['project']['samples_per_cpu_s'] / speed[e]['samples_per_cpu_s']:.2f}x)")
 
 
 if __name__ == "__main__":

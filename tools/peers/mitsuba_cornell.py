@@ -29,7 +29,8 @@ Conventions (as in ../shared/peers/README.md and the project's loader):
 Output: one JSON line with the timing (the timed render excludes scene loading;
 llvm_ad_rgb's first render includes JIT compilation, so by default one warm-up
 render with the same spp runs first and its time is reported as `cold_seconds`),
-and the image as an RGB EXR.
+and the image as an RGB EXR. `cpu_seconds` is the process CPU time (all threads) of the
+timed renders: a load-independent cost figure when the machine is shared.
 """
 import argparse
 import base64
@@ -284,12 +285,13 @@ def main(argv=None):
         np.array(mi.render(scene, spp=pass_spp, seed=a.seed + 1_000_003))
         cold = time.perf_counter() - t if cold is None else cold
 
-    acc, done, seconds, passes = None, 0, 0.0, 0
+    acc, done, seconds, cpu, passes = None, 0, 0.0, 0.0, 0
     while done < a.spp:
         spp = min(pass_spp, a.spp - done)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         img = np.array(mi.render(scene, spp=spp, seed=a.seed + passes), dtype=np.float64)
         seconds += time.perf_counter() - t
+        cpu += time.process_time() - c
         acc = img * spp if acc is None else acc + img * spp
         done += spp
         passes += 1
@@ -307,7 +309,8 @@ def main(argv=None):
         "scene": os.path.relpath(a.scene), "width": a.width, "height": a.height, "spp": done,
         "passes": passes, "threads": a.threads, "sampler": a.sampler, "integrator": "path max_depth=-1",
         "samples": samples, "seconds": round(seconds, 4), "samples_per_s": round(samples / seconds, 1),
-        "msamples_per_s": round(samples / seconds / 1e6, 4), "cold_seconds": cold and round(cold, 4),
+        "msamples_per_s": round(samples / seconds / 1e6, 4),
+        "cpu_seconds": round(cpu, 4), "samples_per_cpu_s": round(samples / cpu, 1), "cold_seconds": cold and round(cold, 4),
         "load_seconds": round(load_s, 4), "mean_rgb": [float(x) for x in img.reshape(-1, 3).mean(axis=0)],
         "lights": lights, "camera": cam_info, "out": a.out}))
 
