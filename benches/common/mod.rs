@@ -116,13 +116,10 @@ pub fn write_glb(path: &Path, pos: &[[f32; 3]], idx: &[u32]) -> std::io::Result<
         mx,
         idx.len()
     );
+    // glTF chunks are 4-byte aligned: JSON padded with spaces, BIN with zeros.
     let mut json = json.into_bytes();
-    while json.len() % 4 != 0 {
-        json.push(b' ');
-    }
-    while bin.len() % 4 != 0 {
-        bin.push(0);
-    }
+    json.resize(json.len().next_multiple_of(4), b' ');
+    bin.resize(bin.len().next_multiple_of(4), 0);
     let total = 12 + 8 + json.len() + 8 + bin.len();
     let mut out = Vec::with_capacity(total);
     out.extend_from_slice(b"glTF");
