@@ -10,8 +10,10 @@
 //! [`write_png_preview`], [`diff_films`]. Renders are deterministic per
 //! (seed, pixel, sample index): bit-identical for any thread count and crop split.
 
+pub mod bench_suite;
 pub mod camera;
 pub mod compare;
+pub mod converge;
 pub mod environment;
 pub mod film;
 mod integrator;
@@ -19,10 +21,15 @@ pub mod lights;
 pub mod material;
 pub mod metrics;
 pub mod output;
+pub mod plot;
 pub mod renderer;
 pub mod settings;
 
 pub use compare::{CompareOutput, compare};
+pub use converge::{
+    ConvergeConfig, ConvergeError, ConvergeReport, KnownScene, Mask, Method, Reference,
+    run_convergence,
+};
 pub use environment::{Environment, EnvironmentError};
 pub use film::{Film, Layer, PixelRect};
 pub use metrics::{LayerMetrics, MetricsError, diff_films};

@@ -71,6 +71,13 @@ pub enum Command {
     /// Traces a ray file (32-byte rays in, 8-byte hits out; format of
     /// ../shared/peers/README.md) and prints one JSON line {rays, seconds, rays_per_s}.
     Rays(RaysArgs),
+    /// Renders a scene with a known answer at spp = 1, 2, 4 … N per integrator and
+    /// strategy; writes error vs spp and vs seconds (Markdown, CSV, JSON), the fitted
+    /// log-log slopes and log-log plots (PNG).
+    Converge(super::converge_cmd::ConvergeArgs),
+    /// Runs the standard benchmark suite in process and prints the Markdown table
+    /// (machine, cores, BVH build, traversal, BRDF, Cornell box).
+    Bench(super::bench_cmd::BenchArgs),
 }
 
 #[derive(Debug, Args)]

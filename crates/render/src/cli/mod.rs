@@ -3,7 +3,9 @@
 //! Thin glue: all rendering, reading and writing is the library's.
 
 mod args;
+mod bench_cmd;
 mod compare_cmd;
+mod converge_cmd;
 mod diff;
 mod exit;
 mod info;
@@ -52,6 +54,8 @@ fn run(cli: &Cli) -> Result<Exit, Failure> {
         Some(Command::Compare(a)) => compare_cmd::run(a),
         Some(Command::Diff(a)) => diff::run(a),
         Some(Command::Rays(a)) => rays::run(a),
+        Some(Command::Converge(a)) => converge_cmd::run(a),
+        Some(Command::Bench(a)) => bench_cmd::run(a),
         None => match &cli.scene {
             Some(scene) => render_cmd::run(scene, &cli.render, &cli.output, &cli.load, &cli.report),
             // clap requires SCENE when there is no subcommand; kept total anyway.
