@@ -346,3 +346,63 @@ fn furnace_study_writes_tables_and_plots() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `render bench`'s suite on a tiny configuration: every group and every figure
+/// is in the table (no timing is asserted: timings are not test material).
+#[test]
+fn bench_suite_tiny_has_every_row() {
+    use render::bench_suite::{BenchConfig, SuiteSize, default_assets_dir, run_suite};
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let env = std::env::var("RENDER_ASSETS").ok();
+    let mut config = BenchConfig::new(
+        SuiteSize::Tiny,
+        scenes_dir(),
+        Some(default_assets_dir(&repo, env.as_deref())),
+    );
+    config.threads = 2;
+    let bunny = config.bunny().is_some();
+    if !bunny {
+        eprintln!("bunny.glb not found (RENDER_ASSETS or ../shared/assets): its rows are skipped");
+    }
+    let report = run_suite(&config, &|_| {}).unwrap();
+    let count = |group: &str, metric: &str| {
+        report
+            .figures
+            .iter()
+            .filter(|f| f.group == group && f.metric == metric)
+            .count()
+    };
+    let meshes = 1 + usize::from(bunny);
+    for metric in ["build s", "Mtris/s", "bytes/tri"] {
+        assert_eq!(
+            count("BVH build", metric),
+            meshes * config.presets.len(),
+            "{metric}"
+        );
+    }
+    for metric in ["closest-hit Mrays/s", "occlusion Mrays/s"] {
+        // primary + random, 1 thread + all threads.
+        assert_eq!(count("Traversal", metric), meshes * 2 * 2, "{metric}");
+    }
+    for metric in ["eval ns/op", "sample ns/op"] {
+        assert_eq!(count("BRDF", metric), 2, "{metric}");
+    }
+    assert_eq!(count("Cornell box", "Msamples/s"), 2 * 2);
+    assert_eq!(count("Cornell box", "Mrays/s"), 2 * 2);
+    assert_eq!(count("Cornell box", "parallel efficiency %"), 2);
+    assert!(
+        report
+            .figures
+            .iter()
+            .all(|f| f.value.is_finite() && f.value > 0.0)
+    );
+    let md = report.to_markdown();
+    assert!(md.starts_with("Machine: "));
+    assert_eq!(
+        md.lines()
+            .filter(|l| l.starts_with("| ") && !l.starts_with("| group"))
+            .count(),
+        report.figures.len()
+    );
+    assert_eq!(md.contains("bunny skipped"), !bunny);
+}
