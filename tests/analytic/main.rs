@@ -13,7 +13,11 @@
 //! probability 6·10⁻⁷; the seeds are fixed, so the tests are deterministic anyway.
 
 mod common;
+mod contract;
 mod determinism;
+mod emissive_texture;
+mod env_map;
 mod exr_io;
+mod gltf_build;
 mod known_answers;
 mod meeting_point;

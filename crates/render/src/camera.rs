@@ -129,6 +129,29 @@ impl CameraModel {
         Ray::new(Vec3A::from(o), Vec3A::from(d), znear, f32::INFINITY)
     }
 
+    /// The raster position (pixel units, `y` down) whose ray passes through the
+    /// world point `p`: the inverse of [`Self::generate_ray`]. `None` when `p`
+    /// is not in front of the camera (perspective: `z ≥ 0` in camera space).
+    pub fn project(&self, p: Vec3) -> Option<Vec2> {
+        let q = self.world_from_camera.inverse().transform_point3(p);
+        let (nx, ny) = match self.kind {
+            CameraKind::Perspective {
+                tan_half, aspect, ..
+            } => {
+                if q.z >= 0.0 {
+                    return None;
+                }
+                (q.x / (-q.z * tan_half * aspect), q.y / (-q.z * tan_half))
+            }
+            CameraKind::Orthographic { half_w, half_h, .. } => (q.x / half_w, q.y / half_h),
+        };
+        let r = Vec2::new(
+            0.5 * (nx + 1.0) * self.width as f32,
+            0.5 * (1.0 - ny) * self.height as f32,
+        );
+        r.is_finite().then_some(r)
+    }
+
     /// The camera's viewing direction (−Z) in world space.
     pub fn forward(&self) -> Vec3 {
         self.world_from_camera
@@ -174,6 +197,35 @@ mod tests {
         // Left edge: x negative; horizontal half-angle tan = aspect·tan(yfov/2).
         let left = Vec3::from(cam.generate_ray(Vec2::new(0.0, 50.0)).direction);
         assert!(((-left.x / -left.z) - 2.0 * (0.5 * yfov).tan()).abs() < 1e-5);
+    }
+
+    /// `project` inverts `generate_ray`: the ray through `project(p)` passes through `p`.
+    #[test]
+    fn project_inverts_generate_ray() {
+        let c = Camera {
+            name: None,
+            world_from_camera: Mat4::from_rotation_translation(
+                glam::Quat::from_rotation_y(0.4) * glam::Quat::from_rotation_x(-0.3),
+                Vec3::new(0.5, 1.6, 4.0),
+            ),
+            projection: Projection::Perspective {
+                yfov: 0.7,
+                aspect_ratio: None,
+                znear: 0.0,
+            },
+        };
+        let cam = CameraModel::new(&c, 64, 48);
+        for raster in [
+            Vec2::new(3.25, 40.5),
+            Vec2::new(32.0, 24.0),
+            Vec2::new(60.0, 1.0),
+        ] {
+            let r = cam.generate_ray(raster);
+            let p = Vec3::from(r.origin) + 3.7 * Vec3::from(r.direction);
+            let back = cam.project(p).expect("in front");
+            assert!((back - raster).length() < 1e-3, "{raster} → {back}");
+        }
+        assert!(cam.project(cam.position() - 2.0 * cam.forward()).is_none());
     }
 
     #[test]

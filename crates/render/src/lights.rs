@@ -115,6 +115,9 @@ pub struct LightSet {
     pub area: Vec<AreaLight>,
     area_vertices: Vec<[Vec3; 3]>,
     area_normals: Vec<Vec3>,
+    /// Per area light: its material has an emissive texture, so its radiance
+    /// varies over the triangle and must be read at the point a ray reaches.
+    area_textured: Vec<bool>,
     area_distribution: Distribution1D,
     /// Per scene triangle: index into `area`, or `u32::MAX` when not emissive.
     area_of_primitive: Vec<u32>,
@@ -154,6 +157,15 @@ impl LightSet {
                 .iter()
                 .map(|a| scene.triangle_normal(a.primitive))
                 .collect(),
+            area_textured: area
+                .iter()
+                .map(|a| {
+                    scene
+                        .materials
+                        .get(scene.triangle_material(a.primitive) as usize)
+                        .is_some_and(|m| m.emissive_texture.is_some())
+                })
+                .collect(),
             area_distribution: Distribution1D::new(&power),
             area_of_primitive,
             punctual: if drop_default_light && scene.lights == [bvh_scene::default_light()] {
@@ -167,6 +179,13 @@ impl LightSet {
 
     pub fn has_area(&self) -> bool {
         !self.area.is_empty()
+    }
+
+    /// `true` when area light `light`'s emission is textured: [`AreaSample::radiance`]
+    /// is then only the factor × strength (with the face test), and the
+    /// emitted radiance must be read at the point with `Scene::emission`.
+    pub fn is_textured(&self, light: usize) -> bool {
+        self.area_textured.get(light).copied().unwrap_or(false)
     }
 
     /// Index into [`Self::area`] of the emissive triangle `primitive`, if it is one.

@@ -24,7 +24,7 @@ use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
 use crate::camera::{CameraModel, resolve_resolution};
 use crate::environment::{Environment, EnvironmentError};
 use crate::film::{Film, PixelRect};
-use crate::integrator::{Counters, Integrator, SceneContext, Shadows};
+use crate::integrator::{Counters, Integrator, SampleResult, SceneContext, Shadows};
 use crate::lights::LightSet;
 use crate::settings::{
     CropWindow, EnvironmentSpec, IntegratorKind, PixelFilter, RenderSettings, SamplerKind,
@@ -227,6 +227,79 @@ pub fn render(
     Ok(out)
 }
 
+/// The estimate of the radiance arriving at `origin` from along `direction`
+/// (the radiance [`render`] would average over a pixel, for one exact ray).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProbeOutput {
+    /// Mean over the finite samples.
+    pub radiance: Vec3,
+    /// Variance of that mean, `s²/n`, per channel.
+    pub variance: Vec3,
+    /// Finite samples used.
+    pub samples: u32,
+    /// Non-finite samples dropped.
+    pub nonfinite_dropped: u32,
+    pub warnings: Vec<String>,
+}
+
+/// Shades one world-space ray `spp` times with integrator `kind`, using the
+/// scene context `settings` describe (environment, ambient, `k`, shadows,
+/// strategy, depth, sampler, seed), and no camera: the probe of a known
+/// surface point without a pixel footprint. Sample `i` uses the random numbers
+/// of pixel (0, 0), sample `i` (its first 2D sample, the pixel jitter, is
+/// skipped), so probes are deterministic.
+pub fn probe_ray(
+    scene: &Scene,
+    settings: &RenderSettings,
+    kind: IntegratorKind,
+    origin: Vec3,
+    direction: Vec3,
+) -> Result<ProbeOutput, RenderError> {
+    let prepared = prepare(scene, settings)?;
+    let integrator = Integrator::new(kind, settings.strategy, settings.max_depth);
+    let ray = bvh_scene::Ray::new(
+        glam::Vec3A::from(origin),
+        glam::Vec3A::from(direction.normalize_or_zero()),
+        0.0,
+        f32::INFINITY,
+    );
+    let mut counters = Counters::default();
+    let mut acc = PixelAccumulator::default();
+    let mut run = |sampler: &mut dyn FnMut(u32) -> SampleResult| {
+        for i in 0..settings.spp {
+            acc.add(&sampler(i));
+        }
+    };
+    match settings.sampler {
+        SamplerKind::Independent => {
+            let mut s = PcgSampler::new(settings.seed);
+            run(&mut |i| {
+                s.start_pixel_sample(UVec2::ZERO, i);
+                let _jitter = s.next_2d();
+                integrator.li(&prepared.ctx, &ray, &mut s, &mut counters)
+            });
+        }
+        SamplerKind::Sobol => {
+            let mut s = SobolSampler::new(settings.seed);
+            run(&mut |i| {
+                s.start_pixel_sample(UVec2::ZERO, i);
+                let _jitter = s.next_2d();
+                integrator.li(&prepared.ctx, &ray, &mut s, &mut counters)
+            });
+        }
+    }
+    let (radiance, variance) = acc.mean_and_variance();
+    let mut warnings = prepared.warnings.clone();
+    warnings.extend(integrator_warnings(kind, &prepared.ctx));
+    Ok(ProbeOutput {
+        radiance,
+        variance,
+        samples: acc.taken - acc.dropped,
+        nonfinite_dropped: acc.dropped,
+        warnings,
+    })
+}
+
 /// One tile's pixels, in row-major order within the tile.
 struct TileResult {
     rect: PixelRect,
@@ -373,6 +446,102 @@ fn filter_sample(filter: PixelFilter, pixel: UVec2, u: Vec2) -> Vec2 {
     }
 }
 
+/// One pixel's running statistics, fed one camera sample at a time in
+/// sample-index order (which keeps the result bit-identical for any tiling).
+///
+/// A sample whose radiance has a NaN or infinite component is **dropped**: it
+/// is counted in `dropped` and contributes to nothing (not to the mean, the
+/// variance, the AOVs or `n`). Mean and variance use Welford's running update
+/// in f64; the variance of the mean is `s²/n` with the unbiased `s²` (0 for
+/// `n < 2`).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PixelAccumulator {
+    /// Samples offered (finite or not).
+    pub taken: u32,
+    /// Non-finite samples dropped.
+    pub dropped: u32,
+    n: u32,
+    mean: [f64; 3],
+    m2: [f64; 3],
+    alpha: f64,
+    albedo: Vec3,
+    normal: Vec3,
+    depth_sum: f64,
+    depth_n: u32,
+}
+
+impl PixelAccumulator {
+    /// Adds one sample; returns `false` (and counts it) when it was dropped.
+    pub fn add(&mut self, r: &SampleResult) -> bool {
+        self.taken += 1;
+        if !r.radiance.is_finite() {
+            self.dropped += 1;
+            return false;
+        }
+        self.n += 1;
+        let v = [
+            f64::from(r.radiance.x),
+            f64::from(r.radiance.y),
+            f64::from(r.radiance.z),
+        ];
+        for (c, &vc) in v.iter().enumerate() {
+            let d = vc - self.mean[c];
+            self.mean[c] += d / f64::from(self.n);
+            self.m2[c] += d * (vc - self.mean[c]);
+        }
+        self.alpha += f64::from(r.alpha);
+        // AOVs of a finite sample are finite unless the geometry is broken; guard anyway.
+        if r.albedo.is_finite() {
+            self.albedo += r.albedo;
+        }
+        if r.normal.is_finite() {
+            self.normal += r.normal;
+        }
+        if let Some(t) = r.depth.filter(|t| t.is_finite()) {
+            self.depth_sum += f64::from(t);
+            self.depth_n += 1;
+        }
+        true
+    }
+
+    fn finish(&self) -> PixelValue {
+        let n = self.n;
+        let nf = f64::from(n.max(1));
+        // s²/n of finite f32 samples is finite in f64 but may exceed f32's range
+        // (samples near f32::MAX): saturate at f32::MAX so no ∞ reaches the film.
+        let var_of_mean = |c: usize| {
+            if n >= 2 {
+                ((self.m2[c] / (f64::from(n) - 1.0) / f64::from(n)) as f32).min(f32::MAX)
+            } else {
+                0.0
+            }
+        };
+        PixelValue {
+            rgb: Vec3::new(
+                self.mean[0] as f32,
+                self.mean[1] as f32,
+                self.mean[2] as f32,
+            ),
+            alpha: (self.alpha / nf) as f32,
+            albedo: self.albedo / nf as f32,
+            normal: self.normal.normalize_or_zero(),
+            depth: if self.depth_n > 0 {
+                (self.depth_sum / f64::from(self.depth_n)) as f32
+            } else {
+                0.0
+            },
+            variance: Vec3::new(var_of_mean(0), var_of_mean(1), var_of_mean(2)),
+            n,
+        }
+    }
+
+    /// Mean radiance of the kept samples and its variance of the mean, per channel.
+    pub fn mean_and_variance(&self) -> (Vec3, Vec3) {
+        let p = self.finish();
+        (p.rgb, p.variance)
+    }
+}
+
 fn render_tile(
     prepared: &Prepared,
     integrator: &Integrator,
@@ -419,65 +588,17 @@ fn render_tile_with<S: Sampler>(
         }
         for x in rect.x0..rect.x1 {
             let pixel = UVec2::new(x, y);
-            let mut n = 0u32;
-            // Welford's running mean and sum of squared deviations, in f64.
-            let mut mean = [0.0f64; 3];
-            let mut m2 = [0.0f64; 3];
-            let mut alpha = 0.0f64;
-            let mut albedo = Vec3::ZERO;
-            let mut normal = Vec3::ZERO;
-            let mut depth_sum = 0.0f64;
-            let mut depth_n = 0u32;
+            let mut acc = PixelAccumulator::default();
             for index in 0..settings.spp {
                 sampler.start_pixel_sample(pixel, index);
                 let raster = filter_sample(settings.filter, pixel, sampler.next_2d());
                 let ray = prepared.camera.generate_ray(raster);
                 let r = integrator.li(&prepared.ctx, &ray, &mut sampler, &mut counters);
-                samples += 1;
-                if !r.radiance.is_finite() {
-                    nonfinite += 1;
-                    continue;
-                }
-                n += 1;
-                let v = [
-                    f64::from(r.radiance.x),
-                    f64::from(r.radiance.y),
-                    f64::from(r.radiance.z),
-                ];
-                for c in 0..3 {
-                    let d = v[c] - mean[c];
-                    mean[c] += d / f64::from(n);
-                    m2[c] += d * (v[c] - mean[c]);
-                }
-                alpha += f64::from(r.alpha);
-                albedo += r.albedo;
-                normal += r.normal;
-                if let Some(t) = r.depth.filter(|t| t.is_finite()) {
-                    depth_sum += f64::from(t);
-                    depth_n += 1;
-                }
+                acc.add(&r);
             }
-            let nf = f64::from(n.max(1));
-            let var_of_mean = |c: usize| {
-                if n >= 2 {
-                    (m2[c] / (f64::from(n) - 1.0) / f64::from(n)) as f32
-                } else {
-                    0.0
-                }
-            };
-            pixels.push(PixelValue {
-                rgb: Vec3::new(mean[0] as f32, mean[1] as f32, mean[2] as f32),
-                alpha: (alpha / nf) as f32,
-                albedo: albedo / nf as f32,
-                normal: normal.normalize_or_zero(),
-                depth: if depth_n > 0 {
-                    (depth_sum / f64::from(depth_n)) as f32
-                } else {
-                    0.0
-                },
-                variance: Vec3::new(var_of_mean(0), var_of_mean(1), var_of_mean(2)),
-                n,
-            });
+            samples += u64::from(acc.taken);
+            nonfinite += u64::from(acc.dropped);
+            pixels.push(acc.finish());
         }
     }
     Some(TileResult {
@@ -487,6 +608,65 @@ fn render_tile_with<S: Sampler>(
         rays: counters.rays,
         nonfinite,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(radiance: Vec3) -> SampleResult {
+        SampleResult {
+            radiance,
+            alpha: 1.0,
+            albedo: Vec3::splat(0.5),
+            normal: Vec3::Y,
+            depth: Some(2.0),
+        }
+    }
+
+    /// NaN and ±∞ samples are counted and dropped: the pixel equals the one
+    /// accumulated from the finite samples alone, bit for bit.
+    #[test]
+    fn non_finite_samples_are_dropped_and_counted() {
+        let finite = [
+            Vec3::new(1.0, 2.0, 3.0),
+            Vec3::new(0.5, 0.25, 4.0),
+            Vec3::ONE,
+        ];
+        let bad = [
+            Vec3::new(f32::NAN, 0.0, 0.0),
+            Vec3::new(0.0, f32::INFINITY, 1.0),
+            Vec3::new(1.0, 1.0, f32::NEG_INFINITY),
+        ];
+        let mut clean = PixelAccumulator::default();
+        for v in finite {
+            assert!(clean.add(&sample(v)));
+        }
+        let mut mixed = PixelAccumulator::default();
+        for (k, v) in finite.iter().enumerate() {
+            assert!(!mixed.add(&sample(bad[k])));
+            assert!(mixed.add(&sample(*v)));
+        }
+        assert_eq!((mixed.taken, mixed.dropped, mixed.n), (6, 3, 3));
+        let (a, b) = (clean.finish(), mixed.finish());
+        assert_eq!(
+            a.rgb.to_array().map(f32::to_bits),
+            b.rgb.to_array().map(f32::to_bits)
+        );
+        assert_eq!(a.variance, b.variance);
+        assert_eq!(
+            (a.alpha, a.albedo, a.depth, a.n),
+            (b.alpha, b.albedo, b.depth, b.n)
+        );
+        assert!(b.rgb.is_finite() && b.variance.is_finite());
+        // The red mean of the finite samples is (1 + 0.5 + 1)/3.
+        assert!((f64::from(b.rgb.x) - 2.5 / 3.0).abs() < 1e-7);
+        // Only non-finite samples: the pixel stays 0 with n = 0 (never NaN).
+        let mut none = PixelAccumulator::default();
+        none.add(&sample(Vec3::NAN));
+        let p = none.finish();
+        assert_eq!((p.rgb, p.n, p.variance), (Vec3::ZERO, 0, Vec3::ZERO));
+    }
 }
 
 /// Elapsed-time helper for callers that print rates.

@@ -20,14 +20,14 @@
 //! some termination probability for throughputs near 1, e.g. a white furnace).
 
 use bvh_scene::Ray;
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
 use super::shading::ShadingPoint;
 use super::{
     Counters, Depth, SHADOW_EPS, SampleResult, SceneContext, first_hit_aovs, offset_origin,
     power_heuristic, spawn_ray,
 };
-use crate::lights::punctual_at;
+use crate::lights::{AreaSample, punctual_at};
 use crate::material::surface_material;
 use brdf::Sampler;
 
@@ -123,9 +123,9 @@ pub(super) fn li<S: Sampler>(
                 if f.max_element() > 0.0 {
                     counters.rays += 1;
                     let o = offset_origin(sp.p, sp.ng, a.wi);
-                    if !ctx.scene.occluded(o, a.wi, a.distance * (1.0 - SHADOW_EPS)) {
+                    if let Some(le) = visible_emission(ctx, o, &a) {
                         let w = power_heuristic(a.pdf, mat.bsdf.pdf(wo, wi));
-                        l += beta * f * a.radiance * (wi.z * w / a.pdf);
+                        l += beta * f * le * (wi.z * w / a.pdf);
                     }
                 }
             }
@@ -179,4 +179,34 @@ pub(super) fn li<S: Sampler>(
         }
         None => SampleResult::miss(l),
     }
+}
+
+/// The radiance the sampled emitter point `a` sends to the ray origin `o`, or
+/// `None` when something blocks the segment.
+///
+/// An untextured emitter emits `a.radiance` everywhere: a shadow (any-hit) ray
+/// up to `d·(1 − SHADOW_EPS)` decides. A textured one varies over the triangle,
+/// so light sampling must see what BSDF sampling sees at that point
+/// (`Scene::emission` at the hit, emissive texture at its uv): a closest-hit
+/// ray up to `d·(1 + SHADOW_EPS)` finds the emitter (or an occluder in front of
+/// it) and the emission is read at its hit. A hit closer than `d·(1 − SHADOW_EPS)`
+/// is an occluder; a ray that misses the emitter (only possible within f32
+/// rounding of its edge, where the neighbour triangle is hit instead) counts
+/// the neighbour's emission, whatever it is.
+fn visible_emission(ctx: &SceneContext, o: Vec3, a: &AreaSample) -> Option<Vec3> {
+    if !ctx.lights.is_textured(a.light) {
+        return (!ctx.scene.occluded(o, a.wi, a.distance * (1.0 - SHADOW_EPS)))
+            .then_some(a.radiance);
+    }
+    let ray = Ray::new(
+        Vec3A::from(o),
+        Vec3A::from(a.wi),
+        0.0,
+        a.distance * (1.0 + SHADOW_EPS),
+    );
+    let hit = ctx.scene.intersect(&ray)?;
+    if hit.t < a.distance * (1.0 - SHADOW_EPS) {
+        return None;
+    }
+    Some(ctx.scene.emission(&hit))
 }
