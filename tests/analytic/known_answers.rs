@@ -133,21 +133,94 @@ fn emissive_box_depths() {
 
 /// A small spherical emitter of intensity 1 W/sr lights the floor like a point
 /// light of I = 1 at its centre: E/E_point ∈ [0.99571, 1.00479] for the
-/// tessellated spheres (README). Tested on the mean over the image (the emitter
-/// is outside the frame), with the ratio's standard error from both images.
+/// tessellated spheres (README). Tested on the 4 × 4 pixels at the image
+/// centre (the floor point right below the light, the brightest region), so
+/// the ratio's standard error can be made small enough to resolve that ±0.5 %
+/// band at a modest cost:
+///
+/// - a pilot render (64 spp) measures the per-sample relative standard
+///   deviation `σ_rel = (σ̂/m)·√(P·n)` of the region mean (P pixels, n spp);
+/// - the test render then takes `n = ⌈(Z·σ_rel/δ)²/P⌉` spp with `δ = 2.5e-3`,
+///   so that its `Z·σ̂_ratio ≈ δ`, half the width of the band: a 1 % error in
+///   the emitter's radiance, its pdf or its sampling would fail the test;
+/// - the reference is the point light's image of the same pixels by
+///   quadrature (no variance), so `σ̂_ratio = ratio·σ̂/m` from the area light's
+///   variance layer alone; assertion:
+///   `ratio ∈ [0.99571 − Z·σ̂_ratio, 1.00479 + Z·σ̂_ratio]`.
+///
+/// Measured: σ_rel ≈ 1.3–1.5 → 4–6·10⁵ spp on 16 pixels, σ̂_ratio ≈ 5e-4
+/// (about 9 s per radius on 2 cores: the slowest test of this binary).
 #[test]
 fn spherical_light_approaches_point_light() {
-    let s = settings(IntegratorKind::Direct, 24, 16);
-    let point = render(&load("spherical-light-point.gltf"), &s);
-    let (mp, sep, _) = region_mean(&point.film, 0, |_, _| true);
+    let crop = render::CropWindow {
+        x0: 10.0 / 24.0,
+        x1: 14.0 / 24.0,
+        y0: 10.0 / 24.0,
+        y1: 14.0 / 24.0,
+    };
+    let s = RenderSettings {
+        crop,
+        ..settings(IntegratorKind::Direct, 24, 64)
+    };
+    // The point light's image of the crop by quadrature: 32 × 32 midpoint rays
+    // per pixel, floor radiance (ρ/π)·I·h/d³ (ρ = 0.5, I = 1, h = 1) at each
+    // floor hit. The footprint is ~1 cm where the radiance varies on a 1 m
+    // scale, so the midpoint rule's error is ~1e-8 relative: σ̂ = 0.
+    let point_scene = load("spherical-light-point.gltf");
+    let cam = point_scene
+        .camera(&bvh_scene::CameraSelector::Default)
+        .expect("camera");
+    let model = render::camera::CameraModel::new(&cam, 24, 24);
+    let k = 32;
+    let mut quad = 0.0f64;
+    for py in 10..14 {
+        for px in 10..14 {
+            for sy in 0..k {
+                for sx in 0..k {
+                    let raster = glam::Vec2::new(
+                        px as f32 + (sx as f32 + 0.5) / k as f32,
+                        py as f32 + (sy as f32 + 0.5) / k as f32,
+                    );
+                    let ray = model.generate_ray(raster);
+                    let o = glam::Vec3::from(ray.origin).as_dvec3();
+                    let d = glam::Vec3::from(ray.direction).as_dvec3();
+                    let q = o + d * (-o.y / d.y);
+                    let dist = (q - glam::DVec3::Y).length();
+                    quad += 0.5 / std::f64::consts::PI / dist.powi(3);
+                }
+            }
+        }
+    }
+    let mp = quad / f64::from(16 * k * k);
+    // Cross-check: the renderer's point-light image of the crop (pixel jitter is
+    // its only variance).
+    let point = render(&point_scene, &s);
+    let (mr, sep, p) = region_mean(&point.film, 0, |_, _| true);
+    eprintln!("point light crop: quadrature {mp:.6}, render {mr:.6} ± {sep:.1e}");
+    assert!(
+        (mr - mp).abs() <= 1e-6 * mp + Z * sep,
+        "point image {mr} vs {mp}"
+    );
+    let delta = 2.5e-3;
     for r in ["0.2", "0.05", "0.0125"] {
-        let out = render(&load(&format!("spherical-light-{r}.gltf")), &s);
+        let scene = load(&format!("spherical-light-{r}.gltf"));
+        let pilot = render(&scene, &s);
+        let (m0, se0, _) = region_mean(&pilot.film, 0, |_, _| true);
+        let sigma_rel = se0 / m0 * ((p as f64) * f64::from(s.spp)).sqrt();
+        let spp = ((Z * sigma_rel / delta).powi(2) / p as f64).ceil() as u32;
+        let out = render(
+            &scene,
+            &RenderSettings {
+                spp,
+                seed: 17,
+                ..s.clone()
+            },
+        );
         let (m, se, _) = region_mean(&out.film, 0, |_, _| true);
         let ratio = m / mp;
-        let se_ratio = ratio * ((se / m).powi(2) + (sep / mp).powi(2)).sqrt();
-        let rmse = render::diff_films(&point.film, &out.film).expect("same size")[0].rmse;
+        let se_ratio = ratio * se / m;
         eprintln!(
-            "spherical light r = {r}: mean ratio {ratio:.5} ± {se_ratio:.1e}, RMSE vs point {rmse:.3e}"
+            "spherical light r = {r}: σ_rel/sample {sigma_rel:.3} → {spp} spp; ratio {ratio:.5} ± {se_ratio:.1e} (band [0.99571, 1.00479])"
         );
         assert!(
             ratio >= 0.99571 - Z * se_ratio && ratio <= 1.00479 + Z * se_ratio,
