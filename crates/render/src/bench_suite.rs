@@ -91,7 +91,7 @@ impl BenchConfig {
             SuiteSize::Quick => BenchConfig {
                 generated: vec![10_000, 100_000, 1_000_000],
                 all_presets_limit: 100_000,
-                rays: 1 << 18,
+                rays: 1 << 17,
                 brdf_ops: 1 << 22,
                 cornell_spp_direct: 4,
                 cornell_spp_path: 2,
@@ -380,23 +380,23 @@ pub fn run_suite(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchR
             if big && !matches!(preset, BuildPreset::Fastest | BuildPreset::Medium) {
                 continue;
             }
-            let mut scene = Scene::load(path, &options)?;
-            let tris = scene.stats.triangles;
-            progress(&format!(
-                "BVH build: {name} {tris} tris, {}",
-                preset_name(preset)
-            ));
-            // The first load was the warm-up; builds are timed by bvh-scene itself.
+            progress(&format!("BVH build: {name}, {}", preset_name(preset)));
+            // Builds are timed by bvh-scene itself (`stats.build_seconds`, the build
+            // only, not the glTF parsing). One warm-up load, then the best of
+            // `repeats`; a ≥ 10⁶-triangle mesh outside the full suite is built once
+            // (its build takes seconds: warm-up effects are negligible there).
+            let single = config.size != SuiteSize::Full && *approx_tris >= 1_000_000;
+            let runs = if single { 1 } else { 1 + config.repeats.max(1) };
             let mut best = f64::INFINITY;
-            let repeats = if tris >= 1_000_000 && config.size != SuiteSize::Full {
-                1
-            } else {
-                config.repeats
-            };
-            for _ in 0..repeats.max(1) {
+            let mut scene = Scene::load(path, &options)?;
+            if single {
+                best = scene.stats.build_seconds;
+            }
+            for _ in 1..runs {
                 scene = Scene::load(path, &options)?;
                 best = best.min(scene.stats.build_seconds);
             }
+            let tris = scene.stats.triangles;
             let subject = format!("{name} ({tris} tris), {}", preset_name(preset));
             report.figures.push(Figure {
                 group: "BVH build".into(),

@@ -419,7 +419,16 @@ pub struct MethodResult {
     /// `ln RMSE` against `ln seconds`.
     pub fit_seconds: Option<Fit>,
     pub warnings: Vec<String>,
+    /// The estimator is exact here: every level's RMSE is at float round-off
+    /// (≤ [`ROUND_OFF`] × the reference's RMS); no slope is fitted.
+    pub zero_variance: bool,
 }
+
+/// Relative RMSE below which an error is float round-off, not Monte-Carlo noise:
+/// f32 radiance carries a relative error of ~6e-8 per operation (2⁻²⁴), a path of
+/// a few dozen operations stays far below 1e-5, while Monte-Carlo noise at any
+/// practical spp in these scenes is ≥ 1e-4.
+pub const ROUND_OFF: f64 = 1.0e-5;
 
 /// Everything `render converge` prints and writes.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -605,6 +614,14 @@ fn reference_pixels(
     Ok(refs)
 }
 
+/// Root mean square of the reference over the included pixels and channels.
+fn reference_rms(refs: &[Option<Vec3>]) -> f64 {
+    let (sum, n) = refs.iter().flatten().fold((0.0f64, 0usize), |(s, n), v| {
+        (s + f64::from(v.length_squared()), n + 3)
+    });
+    (sum / n.max(1) as f64).sqrt()
+}
+
 /// RMSE and relMSE of the beauty of `film` against `refs` (module docs).
 pub fn errors(film: &Film, refs: &[Option<Vec3>]) -> (f64, f64) {
     let Some(beauty) = film.layer("") else {
@@ -683,6 +700,7 @@ pub fn run_convergence(
             fit_spp: None,
             fit_seconds: None,
             warnings: Vec::new(),
+            zero_variance: false,
         };
         let target = match reference.target(*method, config.settings.max_depth) {
             Ok(t) => t,
@@ -737,8 +755,12 @@ pub fn run_convergence(
                 rel_mse,
             });
         }
-        result.fit_spp = loglog_fit(result.levels.iter().map(|l| (f64::from(l.spp), l.rmse)));
-        result.fit_seconds = loglog_fit(result.levels.iter().map(|l| (l.seconds, l.rmse)));
+        let scale = refs.as_deref().map_or(0.0, reference_rms);
+        result.zero_variance = result.levels.iter().all(|l| l.rmse <= ROUND_OFF * scale);
+        if !result.zero_variance {
+            result.fit_spp = loglog_fit(result.levels.iter().map(|l| (f64::from(l.spp), l.rmse)));
+            result.fit_seconds = loglog_fit(result.levels.iter().map(|l| (l.seconds, l.rmse)));
+        }
         report.methods.push(result);
     }
     Ok(report)
@@ -768,8 +790,8 @@ impl ConvergeReport {
         for m in &self.methods {
             match &m.skipped {
                 Some(why) => s.push_str(&format!("| {} | – | skipped: {why} | |\n", m.method)),
-                None if m.levels.iter().all(|l| l.rmse == 0.0) => s.push_str(&format!(
-                    "| {} | {} | zero error at every level (zero-variance estimator) | |\n",
+                None if m.zero_variance => s.push_str(&format!(
+                    "| {} | {} | error at float round-off at every level (zero-variance estimator) | |\n",
                     m.method, m.pixels
                 )),
                 None => s.push_str(&format!(
@@ -807,11 +829,11 @@ impl ConvergeReport {
         s
     }
 
-    /// Log–log series of RMSE against spp (one per method that ran).
+    /// Log–log series of RMSE against spp (one per method that ran and is not exact).
     pub fn series_spp(&self) -> Vec<Series> {
         self.methods
             .iter()
-            .filter(|m| m.skipped.is_none())
+            .filter(|m| m.skipped.is_none() && !m.zero_variance)
             .map(|m| Series {
                 name: m.method.clone(),
                 points: m
@@ -856,7 +878,7 @@ impl ConvergeReport {
         let by_time: Vec<Series> = self
             .methods
             .iter()
-            .filter(|m| m.skipped.is_none())
+            .filter(|m| m.skipped.is_none() && !m.zero_variance)
             .map(|m| Series {
                 name: m.method.clone(),
                 points: m.levels.iter().map(|l| (l.seconds, l.rmse)).collect(),

@@ -254,6 +254,44 @@ fn reference_image_equals_the_constant_and_excludes_nan() {
     assert_eq!(masked.methods[0].pixels, 16 * 16 - 1);
 }
 
+/// In the closed emissive box the incident radiance is uniform (Le·Σρᵏ), so
+/// cosine (= Lambert BRDF) sampling gives f·cos/pdf·L = ρ·L for every direction:
+/// an exact estimator, reported as such with no slope; uniform sampling is not
+/// (f·cos/pdf = 2ρ cos θ varies). (In the furnace cosine sampling is exact only
+/// up to the rare shading-normal directions that re-hit the sphere.)
+#[test]
+fn exact_estimators_are_reported_without_a_slope() {
+    let scene = load("box-emissive.gltf");
+    let config = ConvergeConfig {
+        settings: RenderSettings {
+            width: Some(16),
+            height: Some(16),
+            ..RenderSettings::default()
+        },
+        methods: vec![
+            HEMI,
+            Method::new(IntegratorKind::Hemisphere, Strategy::Brdf),
+            Method::new(IntegratorKind::Hemisphere, Strategy::Uniform),
+        ],
+        spp_max: 16,
+        mask: Mask::All,
+    };
+    let reference = Reference::Known(known("box-emissive.gltf"));
+    let report = run_convergence(
+        &scene,
+        "box",
+        &config,
+        &reference,
+        &RenderControl::default(),
+    )
+    .unwrap();
+    let exact: Vec<bool> = report.methods.iter().map(|m| m.zero_variance).collect();
+    assert_eq!(exact, vec![true, true, false]);
+    assert!(report.methods[0].fit_spp.is_none() && report.methods[2].fit_spp.is_some());
+    assert!(report.to_markdown().contains("zero-variance estimator"));
+    assert_eq!(report.series_spp().len(), 1);
+}
+
 /// The furnace's pixel classes match the sphere's projected disc: its outline lies
 /// at angular radius 0.252386–0.252680 rad (scenes/README.md), i.e. at raster
 /// radius r = tan(θ)/tan(yfov/2)·H/2 from the centre; a 5×5 grid over the pixel
@@ -330,6 +368,8 @@ fn furnace_study_writes_tables_and_plots() {
         assert_eq!(m.levels.len(), 4);
         assert!(m.pixels > 0 && m.pixels < 24 * 24);
         assert!(m.levels.iter().all(|l| l.rmse.is_finite()));
+        // No slope is fitted exactly when the errors are at float round-off.
+        assert_eq!(m.fit_spp.is_none(), m.zero_variance, "{}", m.method);
     }
     let dir = std::env::temp_dir().join(format!("render-converge-test-{}", std::process::id()));
     let files = report.write_all(&dir).unwrap();
