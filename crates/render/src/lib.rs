@@ -37,7 +37,10 @@ pub use output::{
     Compression, ExrMetadata, OutputError, ToneMap, read_exr, read_exr_attributes, write_exr,
     write_png_preview,
 };
-pub use renderer::{RenderControl, RenderError, RenderOutput, RenderStats, RenderStatus, render};
+pub use renderer::{
+    ProbeOutput, RenderControl, RenderError, RenderOutput, RenderStats, RenderStatus, probe_ray,
+    render,
+};
 pub use settings::{
     CropWindow, EnvironmentSpec, IntegratorKind, PixelFilter, RenderSettings, SamplerKind,
     SettingsError, Strategy,
