@@ -275,7 +275,7 @@ pub fn glb_bytes(positions: &[Vec3], indices: &[u32]) -> Vec<u8> {
     .to_string();
     // Chunks are 4-byte aligned: JSON padded with spaces, BIN with zeros (glTF 2.0 §4.4).
     let mut json = json.into_bytes();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut bin = Vec::with_capacity(pos_bytes + idx_bytes);

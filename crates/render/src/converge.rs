@@ -373,7 +373,8 @@ pub fn fit_line(points: &[(f64, f64)]) -> Option<Fit> {
     let my = points.iter().map(|p| p.1).sum::<f64>() / nf;
     let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
     let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    if !(sxx > 0.0) {
+    // Also rejects a NaN Sxx (non-finite input).
+    if sxx.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let slope = sxy / sxx;
@@ -794,6 +795,10 @@ impl ConvergeReport {
                     "| {} | {} | error at float round-off at every level (zero-variance estimator) | |\n",
                     m.method, m.pixels
                 )),
+                None if m.fit_spp.is_none() => s.push_str(&format!(
+                    "| {} | {} | no fit: fewer than 2 levels with a positive error | |\n",
+                    m.method, m.pixels
+                )),
                 None => s.push_str(&format!(
                     "| {} | {} | {} | {} |\n",
                     m.method,
@@ -868,7 +873,10 @@ impl ConvergeReport {
         let mut plot = |name: &str, series: &[Series], title: &str, x: &str| {
             let p = dir.join(name);
             match write_loglog_png(&p, series, title, x, "RMSE") {
-                Ok(()) => Ok(written.push(p)),
+                Ok(()) => {
+                    written.push(p);
+                    Ok(())
+                }
                 // Every error is 0 (zero-variance estimators): no log-log curve to draw.
                 Err(PlotError::NoData) => Ok(()),
                 Err(e) => Err(ConvergeError::Plot(e)),
