@@ -62,12 +62,36 @@ const T_REL_TOL: f32 = 1e-4;
 /// scene size, far below the distance to any other surface.
 const T_ABS_TOL_ULPS: f32 = 64.0;
 const BUILD_REPEATS: usize = 3;
+/// Passes per configuration and ray set of the CPU-time measurement.
+const CPU_ROUNDS: usize = 5;
 
 fn next(state: &mut u64) -> f32 {
     *state = state
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407);
     (*state >> 40) as f32 / (1u64 << 24) as f32
+}
+
+/// CPU time this thread has run, in ns (`/proc/thread-self/schedstat`, first
+/// field), so throughput can also be quoted per CPU-second: on the shared,
+/// overloaded machine wall time mostly measures the scheduler.
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// Closest-hit rays per CPU-second, in millions, over `passes` passes of `set`.
+fn cpu_mrays(set: &[Ray], passes: usize, mut f: impl FnMut(&Ray) -> bool) -> Option<f64> {
+    let start = thread_cpu_ns()?;
+    for _ in 0..passes {
+        black_box(set.iter().filter(|r| f(r)).count());
+    }
+    let ns = thread_cpu_ns()? - start;
+    Some((passes * set.len()) as f64 / ns as f64 * 1e3)
 }
 
 fn load_average() -> String {
@@ -654,6 +678,26 @@ fn benches(c: &mut Criterion) {
             "{kind}: {:.1} % hit, two-level enters {:.2} BLASes per ray",
             100.0 * hit_share,
             visits as f64 / set.len() as f64
+        );
+    }
+    // Load-independent figures, configurations interleaved pass by pass.
+    for (kind, set) in [("primary", &primary), ("random", &random)] {
+        let mut m = [Vec::new(), Vec::new(), Vec::new()];
+        for _ in 0..CPU_ROUNDS {
+            m[0].extend(cpu_mrays(set, 1, |r| project.intersect(r).is_some()));
+            m[1].extend(cpu_mrays(set, 1, |r| flat.intersect(r).is_some()));
+            m[2].extend(cpu_mrays(set, 1, |r| two.intersect(r).is_some()));
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        eprintln!(
+            "{kind}, Mrays per CPU-second (median of {CPU_ROUNDS} interleaved passes): \
+             flat-project {:.3}, flat-obvhs {:.3}, two-level {:.3}",
+            median(&mut m[0]),
+            median(&mut m[1]),
+            median(&mut m[2])
         );
     }
     for (kind, set) in [("primary", &primary), ("random", &random)] {
