@@ -583,15 +583,7 @@ fn benches(c: &mut Criterion) {
         total, project.stats.triangles,
         "same triangles as the project"
     );
-    let world_max = instances
-        .iter()
-        .flat_map(|inst| {
-            let mesh = &meshes[inst.mesh];
-            mesh.positions
-                .iter()
-                .map(move |&p| inst.world_from_object.transform_point3(p))
-        })
-        .fold(0.0f32, |m, p| m.max(p.abs().max_element()));
+    let (_, world_max) = world_bounds(&meshes, &instances);
     let scale = pow2_scale(world_max);
 
     let flat = Flat::build(&meshes, &instances, scale);
@@ -719,7 +711,113 @@ fn benches(c: &mut Criterion) {
         });
         g.finish();
     }
+    needles(c, &meshes);
     eprintln!("load average at end: {}", load_average());
+}
+
+/// World bounds of the instanced geometry and its largest coordinate magnitude.
+fn world_bounds(meshes: &[Mesh], instances: &[Instance]) -> (Aabb, f32) {
+    let b = bounds_of(instances.iter().flat_map(|inst| {
+        let mesh = &meshes[inst.mesh];
+        mesh.positions
+            .iter()
+            .map(move |&p| Vec3A::from(inst.world_from_object.transform_point3(p)))
+    }));
+    (b, b.min.abs().max(b.max.abs()).max_element())
+}
+
+/// The counter-case: the asset's sphere (its most-instanced mesh) as 98 randomly
+/// rotated needles (scaled 0.3 × 0.3 × 8), centres uniform in a cube as wide as
+/// half a needle, so the instance boxes overlap heavily. Same triangle count as
+/// the asset; flat-obvhs vs two-level only (no glTF file, so no project Scene).
+fn needles(c: &mut Criterion, meshes: &[Mesh]) {
+    let sphere = (0..meshes.len())
+        .max_by_key(|&i| meshes[i].triangles.len())
+        .expect("a mesh");
+    let r = meshes[sphere]
+        .positions
+        .iter()
+        .fold(0.0f32, |m, p| m.max(p.length()));
+    let mut s = 11u64;
+    let instances: Vec<Instance> = (0..98)
+        .map(|_| {
+            let axis = loop {
+                let v = Vec3::new(next(&mut s), next(&mut s), next(&mut s)) * 2.0 - 1.0;
+                if v.length_squared() > 1e-6 && v.length_squared() <= 1.0 {
+                    break v.normalize();
+                }
+            };
+            let angle = std::f32::consts::PI * next(&mut s);
+            let centre = (Vec3::new(next(&mut s), next(&mut s), next(&mut s)) - 0.5) * 8.0 * r;
+            Instance {
+                world_from_object: Mat4::from_scale_rotation_translation(
+                    Vec3::new(0.3, 0.3, 8.0),
+                    glam::Quat::from_axis_angle(axis, angle),
+                    centre,
+                ),
+                mesh: sphere,
+            }
+        })
+        .collect();
+    let (bounds, world_max) = world_bounds(meshes, &instances);
+    let scale = pow2_scale(world_max);
+    let start = Instant::now();
+    let flat = Flat::build(meshes, &instances, scale);
+    let flat_seconds = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let two = TwoLevel::build(meshes, &instances, scale);
+    let two_seconds = start.elapsed().as_secs_f64();
+    let (tlas_b, blas_nodes_b, blas_tris_b) = two.bytes();
+    eprintln!(
+        "needles: {} triangles; build (one run, s) flat-obvhs {flat_seconds:.3}, two-level \
+         {two_seconds:.3}; memory (MB) flat-obvhs {:.2}, two-level {:.3}",
+        flat.tris.len(),
+        flat.bytes() as f64 / MB,
+        (tlas_b + blas_nodes_b + blas_tris_b) as f64 / MB
+    );
+    let (primary, random) = rays(&bounds);
+    let check = primary
+        .iter()
+        .step_by(primary.len() / (CHECK_RAYS / 2))
+        .take(CHECK_RAYS / 2)
+        .chain(random.iter().take(CHECK_RAYS / 2));
+    let bad: Vec<_> = check
+        .map(|ray| (flat.intersect(ray), two.intersect(ray).map(|h| h.0)))
+        .filter(|&(f, t)| !same_t(f, t, world_max))
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "needles: {} of {CHECK_RAYS} rays disagree (flat-obvhs t, two-level t): {:?}",
+        bad.len(),
+        &bad[..bad.len().min(10)]
+    );
+    for (kind, set) in [("primary", &primary), ("random", &random)] {
+        let visits: usize = set.iter().map(|r| two.blas_visits(r)).sum();
+        let (mut f, mut t) = (Vec::new(), Vec::new());
+        for _ in 0..CPU_ROUNDS {
+            f.extend(cpu_mrays(set, 1, |r| flat.intersect(r).is_some()));
+            t.extend(cpu_mrays(set, 1, |r| two.intersect(r).is_some()));
+        }
+        f.sort_by(f64::total_cmp);
+        t.sort_by(f64::total_cmp);
+        eprintln!(
+            "needles {kind}: {CHECK_RAYS} check rays agree; two-level enters {:.2} BLASes per \
+             ray; Mrays per CPU-second: flat-obvhs {:.3}, two-level {:.3}",
+            visits as f64 / set.len() as f64,
+            f.get(f.len() / 2).copied().unwrap_or(f64::NAN),
+            t.get(t.len() / 2).copied().unwrap_or(f64::NAN)
+        );
+        let mut g = c.benchmark_group(format!("two_level/needles/{kind}"));
+        g.sample_size(10);
+        g.throughput(Throughput::Elements(set.len() as u64));
+        g.bench_function("flat-obvhs", |b| {
+            b.iter(|| set.iter().filter(|r| flat.intersect(r).is_some()).count())
+        });
+        g.bench_function("two-level", |b| {
+            b.iter(|| set.iter().filter(|r| two.intersect(r).is_some()).count())
+        });
+        g.finish();
+    }
 }
 
 criterion_group!(two_level, benches);
