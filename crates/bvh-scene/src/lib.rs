@@ -74,6 +74,7 @@ mod extras;
 mod load;
 mod scene;
 mod texture;
+mod triangle;
 mod types;
 
 pub use bvh::BvhLayout;

@@ -41,6 +41,8 @@ pub(crate) struct Geometry {
     pub uvs: Vec<Vec2>,
     pub colors: Vec<Vec4>,
     pub triangles: Vec<TriRecord>,
+    /// Per entry of `triangles`: its index in the source order (see [`source_order`]).
+    pub sources: Vec<u32>,
 }
 
 pub(crate) struct Loaded {
@@ -65,6 +67,67 @@ struct ObjectPrimitive {
     uvs: Option<Vec<Vec2>>,
     colors: Option<Vec<Vec4>>,
     triangles: Vec<[u32; 3]>,
+    /// `TRIANGLE_FAN` (numbered last in the source order).
+    fan: bool,
+}
+
+/// The triangles of one primitive of one node, in the loader's traversal.
+struct SourceBlock {
+    node: usize,
+    /// Position among the mesh's triangle primitives.
+    primitive: usize,
+    /// Triangles of the primitive, degenerate ones included.
+    triangles: usize,
+    fan: bool,
+}
+
+/// First source index of every block: the numbering of the reference engines'
+/// triangle soup (`../shared/peers/embree_rays.py`, which flattens the file with
+/// trimesh, `process=False`):
+///
+/// * nodes in the order of trimesh's glTF traversal: a stack seeded with the
+///   scene's root nodes in file order, popping the *last* entry and pushing the
+///   popped node's children in file order — a depth-first pre-order that visits
+///   the last root first and, below every node, the last child first;
+/// * within a node, its mesh's triangle primitives in file order (points and
+///   lines have no triangles and take no numbers);
+/// * within a primitive, triangles in index order, **degenerate ones included**:
+///   the loader drops zero-area triangles, but they keep their numbers, so the
+///   ids of the others still match a soup that kept them;
+/// * `TRIANGLE_FAN` primitives, which trimesh does not load, are numbered after
+///   all other triangles (in this same node order).
+///
+/// Not replicated: trimesh skips the mesh of the first node that also carries a
+/// camera; such a node's triangles are numbered as if it did not.
+fn source_offsets(scene: &gltf::Scene<'_>, blocks: &[SourceBlock]) -> Vec<u32> {
+    let mut rank: HashMap<usize, usize> = HashMap::new();
+    let mut stack: Vec<gltf::Node<'_>> = scene.nodes().collect();
+    while let Some(node) = stack.pop() {
+        // A node reached twice (a malformed graph: shared child or cycle) keeps its
+        // first rank and is expanded once, so the walk ends.
+        if rank.contains_key(&node.index()) {
+            continue;
+        }
+        rank.insert(node.index(), rank.len());
+        stack.extend(node.children());
+    }
+    let mut order: Vec<usize> = (0..blocks.len()).collect();
+    // Stable: blocks of one node instance stay in the loader's order.
+    order.sort_by_key(|&b| {
+        let k = &blocks[b];
+        (
+            k.fan,
+            rank.get(&k.node).copied().unwrap_or(usize::MAX),
+            k.primitive,
+        )
+    });
+    let mut offsets = vec![0u32; blocks.len()];
+    let mut next = 0u32;
+    for b in order {
+        offsets[b] = next;
+        next += blocks[b].triangles as u32;
+    }
+    offsets
 }
 
 /// Identity of a primitive's geometry: files share accessors between meshes
@@ -457,6 +520,7 @@ fn read_primitive(
         uvs,
         colors,
         triangles,
+        fan: mode == Mode::TriangleFan,
     }))
 }
 
@@ -554,6 +618,10 @@ pub(crate) fn load(path: &Path, options: &LoadOptions) -> Result<Loaded, SceneEr
     let mut degenerate = 0usize;
     let mut instances = 0usize;
     let mut skipped = 0usize;
+    // One block per (node, primitive) instance, for the source order; per kept
+    // triangle (block, index within the primitive counting dropped ones).
+    let mut blocks: Vec<SourceBlock> = Vec::new();
+    let mut tri_block: Vec<(u32, u32)> = Vec::new();
 
     let node_count = document.nodes().len();
     // Depth-first, pre-order, children in file order; (node, parent world, depth).
@@ -618,8 +686,15 @@ pub(crate) fn load(path: &Path, options: &LoadOptions) -> Result<Loaded, SceneEr
             let m3 = Mat3::from_mat4(world);
             let nm = normal_matrix(m3);
             let flip = m3.determinant() < 0.0;
-            for &(g, material) in prims {
+            for (prim_pos, &(g, material)) in prims.iter().enumerate() {
                 let prim = &decoded[g];
+                let block = blocks.len() as u32;
+                blocks.push(SourceBlock {
+                    node: node.index(),
+                    primitive: prim_pos,
+                    triangles: prim.triangles.len(),
+                    fan: prim.fan,
+                });
                 let base = geometry.positions.len() as u32;
                 for (i, p) in prim.positions.iter().enumerate() {
                     let wp = world.transform_point3(*p);
@@ -647,7 +722,7 @@ pub(crate) fn load(path: &Path, options: &LoadOptions) -> Result<Loaded, SceneEr
                             .push(prim.colors.as_ref().map_or(Vec4::ONE, |c| c[i]));
                     }
                 }
-                for t in &prim.triangles {
+                for (local, t) in prim.triangles.iter().enumerate() {
                     // A negative-determinant transform mirrors the triangle: swapping two
                     // vertices keeps counter-clockwise = front (glTF 2.0 §3.5.3).
                     let t = if flip { [t[0], t[2], t[1]] } else { *t };
@@ -663,6 +738,7 @@ pub(crate) fn load(path: &Path, options: &LoadOptions) -> Result<Loaded, SceneEr
                         vertices: t.map(|i| base + i),
                         material,
                     });
+                    tri_block.push((block, local as u32));
                 }
             }
         }
@@ -727,6 +803,11 @@ pub(crate) fn load(path: &Path, options: &LoadOptions) -> Result<Loaded, SceneEr
         }
     }
     warnings.append(&mut cache.warnings);
+    let offsets = source_offsets(&scene, &blocks);
+    geometry.sources = tri_block
+        .iter()
+        .map(|&(b, local)| offsets[b as usize] + local)
+        .collect();
     Ok(Loaded {
         geometry,
         materials,

@@ -4,12 +4,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
-use obvhs::ray::RayHit;
-use obvhs::rt_triangle::RtTriangle;
 use obvhs::triangle::Triangle;
 
 use crate::bvh::{Accel, BvhLayout};
 use crate::load::{self, Geometry, TriRecord};
+use crate::triangle::{ShearedRay, SoaTriangle};
 use crate::{
     Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
     Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
@@ -40,11 +39,13 @@ pub struct Scene {
     accel: Accel,
     /// Intersection data per BVH slot (a triangle appears in several slots only
     /// with the spatial pre-splits of the `Slow`/`VerySlow` presets).
-    slots: Vec<RtTriangle>,
+    slots: Vec<SoaTriangle>,
     /// Slot → triangle; empty when it is the identity (no pre-splits).
     slot_to_tri: Vec<u32>,
     /// Triangles in BVH order (first occurrence).
     tris: Vec<TriRecord>,
+    /// BVH order → source order ([`Scene::source_triangle`]).
+    sources: Vec<u32>,
     geometry: Geometry,
     /// Per material: the alpha cutoff when `alphaMode` is MASK.
     cutoffs: Vec<Option<f32>>,
@@ -116,6 +117,7 @@ impl Scene {
         } = loaded;
         let mut geometry = geometry;
         let records = std::mem::take(&mut geometry.triangles);
+        let record_sources = std::mem::take(&mut geometry.sources);
         let p = &geometry.positions;
         let scale = bvh_scale(p);
         let input: Vec<Triangle> = records
@@ -126,25 +128,28 @@ impl Scene {
                 v2: vec3a(p[r.vertices[2] as usize] * scale),
             })
             .collect();
-        let (mut accel, build_time) = Accel::build(&input, options.preset, layout);
+        let (accel, primitive_indices, build_time) = Accel::build(&input, options.preset, layout);
 
         // Reorder once by primitive_indices: triangles by first occurrence, slots 1:1.
         const UNSEEN: u32 = u32::MAX;
         let mut new_index = vec![UNSEEN; records.len()];
         let mut tris = Vec::with_capacity(records.len());
-        let mut slot_to_tri = Vec::with_capacity(accel.primitive_indices().len());
-        let mut slots = Vec::with_capacity(accel.primitive_indices().len());
-        for &old in accel.primitive_indices() {
+        let mut sources = Vec::with_capacity(records.len());
+        let mut slot_to_tri = Vec::with_capacity(primitive_indices.len());
+        let mut slots = Vec::with_capacity(primitive_indices.len());
+        for &old in &primitive_indices {
             let old = old as usize;
             if new_index[old] == UNSEEN {
                 new_index[old] = tris.len() as u32;
                 tris.push(records[old]);
+                sources.push(record_sources[old]);
             }
             slot_to_tri.push(new_index[old]);
-            slots.push(RtTriangle::from(&input[old]));
+            let t = &input[old];
+            slots.push(SoaTriangle::new([t.v0, t.v1, t.v2]));
         }
         drop(input);
-        accel.drop_primitive_indices();
+        drop(primitive_indices);
         if slot_to_tri.len() == tris.len() {
             slot_to_tri = Vec::new();
         } else {
@@ -271,6 +276,7 @@ impl Scene {
             slots,
             slot_to_tri,
             tris,
+            sources,
             geometry,
             cutoffs,
             any_masked,
@@ -284,9 +290,10 @@ impl Scene {
     fn memory_bytes(&self) -> usize {
         let g = &self.geometry;
         self.accel.memory_bytes()
-            + self.slots.capacity() * size_of::<RtTriangle>()
+            + self.slots.capacity() * size_of::<SoaTriangle>()
             + self.slot_to_tri.capacity() * 4
             + self.tris.capacity() * size_of::<TriRecord>()
+            + self.sources.capacity() * 4
             + g.positions.capacity() * size_of::<Vec3>()
             + g.normals.capacity() * size_of::<Vec3>()
             + g.uvs.capacity() * size_of::<Vec2>()
@@ -307,14 +314,16 @@ impl Scene {
         }
     }
 
-    /// Ray–triangle test of one BVH slot, alpha mask applied: `t` or ∞.
-    #[inline]
-    fn test(&self, ray: &Ray, slot: usize) -> f32 {
-        let t = self.slots[slot].intersect(ray);
+    /// Ray–triangle test of one BVH slot within `[ray.tmin, tmax]`, alpha mask
+    /// applied: `t` or ∞. The mask (a texture or vertex-colour lookup) is only
+    /// evaluated for triangles of MASK materials that the ray hits.
+    #[inline(always)]
+    fn test(&self, ray: &ShearedRay, tmax: f32, slot: usize) -> f32 {
+        let t = ray.intersect(&self.slots[slot], tmax);
         if self.any_masked && t < f32::INFINITY {
             let tri = self.tri_of_slot(slot);
             if let Some(cutoff) = self.cutoffs[self.tris[tri].material as usize] {
-                let b = self.slots[slot].compute_barycentric(ray);
+                let b = ray.barycentrics(&self.slots[slot]);
                 // glTF 2.0 §3.9.4: MASK renders alpha ≥ cutoff, discards the rest.
                 if self.base_color_at(tri, b).w < cutoff {
                     return f32::INFINITY;
@@ -337,41 +346,42 @@ impl Scene {
     }
 
     /// Closest hit along `ray` within `[ray.tmin, ray.tmax]`; alpha-masked
-    /// fragments are skipped.
+    /// fragments are skipped. Shading data (normals, uv) is computed for the
+    /// closest hit only, after the traversal.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let mut hit = RayHit::none();
         let r = self.to_bvh(ray);
-        if self
+        let sheared = ShearedRay::new(&r);
+        let (slot, t) = self
             .accel
-            .closest(r, &mut hit, |r, slot| self.test(r, slot))
-        {
-            Some(self.make_hit(&r, hit.primitive_id as usize, hit.t))
-        } else {
-            None
-        }
+            .closest(&r, |tmax, slot| self.test(&sheared, tmax, slot))?;
+        Some(self.make_hit(&r, &sheared, slot, t))
     }
 
     /// `true` when anything blocks the segment from `origin` along unit `direction`
-    /// within `(0, t_max)`. Pass an origin already offset with [`offset_ray_origin`].
+    /// within `[0, t_max)`. Pass an origin already offset with [`offset_ray_origin`].
+    /// Stops at the first blocker found (any-hit), not the closest.
     pub fn occluded(&self, origin: Vec3, direction: Vec3, t_max: f32) -> bool {
         if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {
             return false;
         }
         let ray = self.to_bvh(&Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max));
-        !self.accel.miss(ray, |r, slot| self.test(r, slot))
+        let sheared = ShearedRay::new(&ray);
+        self.accel
+            .any(&ray, |tmax, slot| self.test(&sheared, tmax, slot))
     }
 
     /// Closest hit by testing every triangle: the oracle for BVH tests.
     pub fn intersect_brute_force(&self, ray: &Ray) -> Option<Hit> {
-        let ray = &self.to_bvh(ray);
+        let ray = self.to_bvh(ray);
+        let sheared = ShearedRay::new(&ray);
         let mut best = (ray.tmax, usize::MAX);
         for slot in 0..self.slots.len() {
-            let t = self.test(ray, slot);
+            let t = self.test(&sheared, ray.tmax, slot);
             if t < best.0 {
                 best = (t, slot);
             }
         }
-        (best.1 != usize::MAX).then(|| self.make_hit(ray, best.1, best.0))
+        (best.1 != usize::MAX).then(|| self.make_hit(&ray, &sheared, best.1, best.0))
     }
 
     /// Occlusion by testing every triangle: the oracle for [`Scene::occluded`].
@@ -380,14 +390,15 @@ impl Scene {
             return false;
         }
         let ray = self.to_bvh(&Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max));
-        (0..self.slots.len()).any(|slot| self.test(&ray, slot) < ray.tmax)
+        let sheared = ShearedRay::new(&ray);
+        (0..self.slots.len()).any(|slot| self.test(&sheared, ray.tmax, slot) < ray.tmax)
     }
 
     /// `ray` and `t` are in the BVH frame.
-    fn make_hit(&self, ray: &Ray, slot: usize, t: f32) -> Hit {
+    fn make_hit(&self, ray: &Ray, sheared: &ShearedRay, slot: usize, t: f32) -> Hit {
         let tri = self.tri_of_slot(slot);
         let rec = &self.tris[tri];
-        let b = self.slots[slot].compute_barycentric(ray);
+        let b = sheared.barycentrics(&self.slots[slot]);
         let [i0, i1, i2] = rec.vertices.map(|v| v as usize);
         let g = &self.geometry;
         let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
@@ -513,6 +524,25 @@ impl Scene {
     /// Number of triangles (BVH order).
     pub fn triangle_count(&self) -> usize {
         self.tris.len()
+    }
+
+    /// The index of triangle `primitive` (BVH order, as in [`Hit::primitive`]) in
+    /// the scene's source order: the world-space triangle soup of the reference
+    /// engines (`../shared/peers/README.md`: `.tris` files, Embree primitive ids).
+    ///
+    /// Order: nodes as trimesh walks a glTF scene graph — a stack seeded with the
+    /// root nodes in file order, popping the last entry and pushing its children
+    /// in file order (pre-order, last root and last child first); within a node
+    /// its mesh's triangle primitives in file order; within a primitive its
+    /// triangles in index order (strips as glTF §3.7.2.1 numbers them).
+    /// Degenerate (zero-area) triangles, which the loader drops, keep their
+    /// numbers: ids skip over them, exactly as in a soup that kept them, so the
+    /// result is not dense when `stats.degenerate_triangles > 0`.
+    /// `TRIANGLE_FAN` primitives (absent from trimesh's soup) come after all
+    /// others. A bijection onto its image; equal to `primitive` for no scene in
+    /// particular (the BVH reorders).
+    pub fn source_triangle(&self, primitive: u32) -> u32 {
+        self.sources[primitive as usize]
     }
 
     /// World-space vertices of triangle `primitive` (BVH order).

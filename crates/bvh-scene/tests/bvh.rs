@@ -82,27 +82,37 @@ fn check_scene(
     rays: usize,
     presets: &[BuildPreset],
 ) {
+    let start = std::time::Instant::now();
     let reference = load(BuildPreset::Fastest, BvhLayout::Cwbvh);
     let queries = make_rays(&reference, rays, 0x5eed_0000 + rays as u64);
+    // Occlusion on [0, t_max) is "the closest hit on [0, ∞) is nearer than t_max":
+    // the same ray (origin, direction, tmin 0) gives every triangle the same t, so
+    // the closest brute-force hit answers both oracles (halving the brute force).
+    // `occluded_brute_force` itself is checked against that on the first rays.
     let expected: Vec<(Option<Hit>, bool)> = queries
         .par_iter()
         .map(|q| {
-            (
-                reference.intersect_brute_force(&q.ray),
-                reference.occluded_brute_force(
-                    q.ray.origin.into(),
-                    q.ray.direction.into(),
-                    q.t_max,
-                ),
-            )
+            let hit = reference.intersect_brute_force(&q.ray);
+            let blocked = hit.is_some_and(|h| h.t < q.t_max);
+            (hit, blocked)
         })
         .collect();
+    for (q, e) in queries.iter().zip(&expected).take(1000) {
+        let o =
+            reference.occluded_brute_force(q.ray.origin.into(), q.ray.direction.into(), q.t_max);
+        assert_eq!(
+            o, e.1,
+            "{name}: occluded_brute_force disagrees with the closest hit"
+        );
+    }
     let hits = expected.iter().filter(|e| e.0.is_some()).count();
     let blocked = expected.iter().filter(|e| e.1).count();
     eprintln!(
-        "{name}: {} tris, {rays} rays, {hits} hit, {blocked} occluded",
-        reference.triangle_count()
+        "{name}: {} tris, {rays} rays, {hits} hit, {blocked} occluded (brute force {:.1} s)",
+        reference.triangle_count(),
+        start.elapsed().as_secs_f64()
     );
+    let start = std::time::Instant::now();
     for layout in BvhLayout::ALL {
         // Every preset on the default CWBVH layout; BVH2 (the alternative layout,
         // same builder up to the BVH2→CWBVH conversion) with Fastest and Medium.
@@ -140,6 +150,10 @@ fn check_scene(
             }
         }
     }
+    eprintln!(
+        "{name}: builds and BVH queries {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
 }
 
 fn load_file(path: &Path) -> impl Fn(BuildPreset, BvhLayout) -> Scene + '_ {
@@ -232,4 +246,156 @@ fn bvh_matches_brute_force_on_synthetic_soup() {
     b.node(json!({"mesh": 2, "translation": [0.0, 2.0, 0.0]}));
     let path = b.write(&dir, "soup");
     check_scene("soup", &load_file(&path), RAYS, &BuildPreset::ALL);
+}
+
+/// PERF.md's lost hit: bunny random ray 66583 (Embree: t = 6.64e-6, primitive
+/// 67138 of the peers' soup). The hit is 6.6 µm from the origin, inside the 10⁻⁴
+/// window of obvhs' CWBVH node test; it must be found by both layouts.
+#[test]
+fn bunny_ray_66583_hits_next_to_its_origin() {
+    let Some(assets) = common::assets() else {
+        return;
+    };
+    let path = assets.join("gltf/stanford/bunny.glb");
+    if !path.is_file() {
+        eprintln!("skipping: {} not found", path.display());
+        return;
+    }
+    let ray = Ray::new(
+        Vec3A::new(-0.0503727, 0.03357393, -0.00127898),
+        Vec3A::new(0.7064802, -0.6606739, 0.25376308),
+        0.0,
+        f32::INFINITY,
+    );
+    for layout in BvhLayout::ALL {
+        let scene = load_file(&path)(BuildPreset::Medium, layout);
+        let hit = scene.intersect(&ray).expect("the ray hits the bunny");
+        // Embree's t to its check tolerance (1e-4 relative + 1e-5 absolute would
+        // accept anything this close; 1e-4 relative alone is asked here).
+        assert!(
+            (hit.t - 6.642557e-6).abs() <= 1e-4 * 6.642557e-6,
+            "{layout:?}: t = {}",
+            hit.t
+        );
+        assert_eq!(scene.source_triangle(hit.primitive), 67138, "{layout:?}");
+        assert!(scene.occluded(ray.origin.into(), ray.direction.into(), 1e-5));
+        assert!(!scene.occluded(ray.origin.into(), ray.direction.into(), 6.6e-6));
+    }
+}
+
+/// Hits at 10⁻⁶ … 10⁻³ of the scene size from the origin, in a 1 cm scene (the
+/// size of MetalRoughSpheresNoTextures) and a 100 m one: the BVH must find every
+/// one of them at the distance the brute force finds (no tmin clamp, no node
+/// epsilon in scene units: obvhs' 10⁻⁴ entry clamp is 10⁻² of the 1 cm scene).
+/// 10⁻⁶ ≈ 8 ulps of the coordinates is the floor: nearer than the rounding of
+/// the vertices, the watertight test's t (a weighted sum of sheared coordinates
+/// of magnitude `size`, as in Embree's robust mode) is not determined by them.
+#[test]
+fn hits_next_to_the_origin_are_found_at_any_scale() {
+    let (p, _, _, idx) = common::quad();
+    for size in [0.01f32, 100.0] {
+        let mut b = GltfBuilder::new();
+        let scaled: Vec<f32> = p.iter().map(|c| c * size).collect();
+        let pa = b.floats(&scaled, "VEC3");
+        let ia = b.indices(&idx, 5123);
+        b.mesh(json!({"POSITION": pa}), Some(ia), 4, None);
+        b.node(json!({"mesh": 0}));
+        let dir = common::temp_dir("near-origin");
+        let path = b.write(&dir, "quad");
+        let mut rng = Rng::new(11);
+        for layout in BvhLayout::ALL {
+            let scene = load_file(&path)(BuildPreset::Medium, layout);
+            for k in 0..2000 {
+                // Height above the quad z = 0: 10⁻⁶ … 10⁻³ of its size.
+                let h = size * 10f32.powf(rng.range(-6.0, -3.0));
+                let o = Vec3::new(rng.range(0.1, 0.9) * size, rng.range(0.1, 0.9) * size, h);
+                // Downwards, tilted up to 60° off the normal (from above or below).
+                let mut d = rng.direction();
+                d.z = -d.z.abs().max(0.5);
+                let d = d.normalize();
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                let (o, d) = (o * Vec3::new(1.0, 1.0, sign), d * Vec3::new(1.0, 1.0, sign));
+                let ray = Ray::new(o.into(), d.into(), 0.0, f32::INFINITY);
+                let hit = scene.intersect(&ray);
+                let brute = scene.intersect_brute_force(&ray);
+                let expected_t = h / -(d.z * sign);
+                // The test subtracts coordinates of magnitude `size` (the shear), so
+                // t carries an absolute error of a few of their ulps (2⁻²³·size):
+                // 8 ulps, plus 10⁻³ relative for the rest.
+                let tol = 1e-3 * expected_t + 8.0 * f32::EPSILON * size;
+                match (hit, brute) {
+                    (Some(a), Some(b)) => {
+                        assert!(
+                            a.t == b.t && (a.t - expected_t).abs() <= tol,
+                            "size {size} {layout:?}: t {} brute {} expected {expected_t}",
+                            a.t,
+                            b.t
+                        );
+                    }
+                    other => panic!("size {size} {layout:?}: h = {h}: {other:?}"),
+                }
+            }
+        }
+    }
+}
+
+/// Watertightness: rays aimed (to f32 rounding) at the shared vertices and edge
+/// midpoints of a triangulated grid far from the origin must hit. A test that is not watertight lets some of them through between
+/// two triangles; Woop et al.'s test cannot (its edge functions of a shared edge
+/// are the same products).
+#[test]
+fn rays_through_shared_edges_and_vertices_hit() {
+    // 16×16 grid in z = 0, unit cells; a fan of 8 triangles around every interior vertex.
+    let n = 16u32;
+    let mut pos = Vec::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            pos.extend_from_slice(&[i as f32 * 0.37, j as f32 * 0.29, 0.0]);
+        }
+    }
+    let mut ind = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            let a = j * (n + 1) + i;
+            let (b, c, d) = (a + 1, a + n + 1, a + n + 2);
+            // Alternate the diagonal so both orientations of shared edges occur.
+            if (i + j) % 2 == 0 {
+                ind.extend_from_slice(&[a, b, d, a, d, c]);
+            } else {
+                ind.extend_from_slice(&[a, b, c, b, d, c]);
+            }
+        }
+    }
+    let mut b = GltfBuilder::new();
+    let pa = b.floats(&pos, "VEC3");
+    let ia = b.indices(&ind, 5125);
+    b.mesh(json!({"POSITION": pa}), Some(ia), 4, None);
+    b.node(json!({"mesh": 0, "translation": [1000.0, -3.0, 7.0]}));
+    let dir = common::temp_dir("watertight");
+    let path = b.write(&dir, "grid");
+    let mut rng = Rng::new(5);
+    for layout in BvhLayout::ALL {
+        let scene = load_file(&path)(BuildPreset::Medium, layout);
+        let mut leaks = 0;
+        let mut total = 0;
+        for j in 1..n {
+            for i in 1..n {
+                let v = Vec3::new(1000.0 + i as f32 * 0.37, -3.0 + j as f32 * 0.29, 7.0);
+                let right = Vec3::new(1000.0 + (i + 1) as f32 * 0.37, v.y, 7.0);
+                // The vertex and the midpoint of the edge to its right (in f32).
+                for target in [v, (v + right) * 0.5] {
+                    for _ in 0..8 {
+                        let o = target + rng.direction() * rng.range(0.5, 5.0);
+                        let d = (target - o).normalize();
+                        let ray = Ray::new(o.into(), d.into(), 0.0, f32::INFINITY);
+                        total += 1;
+                        if scene.intersect(&ray).is_none() {
+                            leaks += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(leaks, 0, "{layout:?}: {leaks} of {total} rays leaked");
+    }
 }

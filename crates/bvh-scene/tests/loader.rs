@@ -382,3 +382,95 @@ fn no_self_shadowing_far_from_origin() {
     assert_eq!(self_hits_offset, 0);
     assert!(self_hits_raw > 0, "the test must be able to fail");
 }
+
+/// `Scene::source_triangle` numbers triangles as the peers' trimesh soup does:
+/// nodes popped from a stack seeded with the roots (last root first, then the
+/// last child first), primitives in mesh order, triangles in index order with
+/// dropped degenerate ones keeping their numbers, fans last. The expected soup
+/// below is written out by hand from that rule (and was checked once against
+/// `embree_rays.py`'s `load_mesh_file` on this very file).
+#[test]
+fn source_triangle_follows_the_peers_soup_order() {
+    let mut b = GltfBuilder::new();
+    // Mesh 0 (A): a quad, two triangles.
+    let qa = b.floats(&[0., 0., 0., 1., 0., 0., 1., 1., 0., 0., 1., 0.], "VEC3");
+    let qi = b.indices(&[0, 1, 2, 0, 2, 3], 5123);
+    b.mesh(json!({"POSITION": qa}), Some(qi), 4, None);
+    // Mesh 1 (B): two primitives; the first has a degenerate middle triangle.
+    let pa = b.floats(
+        &[0., 0., 0., 1., 0., 0., 0., 1., 0., 2., 0., 0., 0., 0., 1.],
+        "VEC3",
+    );
+    let p0 = b.indices(&[0, 1, 2, 0, 1, 3, 0, 2, 4], 5123);
+    let p1 = b.indices(&[1, 2, 4], 5123);
+    b.meshes.push(json!({"primitives": [
+        {"attributes": {"POSITION": pa}, "indices": p0, "mode": 4},
+        {"attributes": {"POSITION": pa}, "indices": p1, "mode": 4},
+    ]}));
+    // Mesh 2 (C): a fan of two triangles (absent from trimesh's soup: numbered last).
+    let fi = b.indices(&[0, 1, 2, 3], 5123);
+    b.mesh(json!({"POSITION": qa}), Some(fi), 6, None);
+    let at = |x: f32| json!([x, 0.0, 0.0]);
+    b.node(json!({"mesh": 0, "translation": at(0.0), "children": [1, 2]}));
+    b.node(json!({"mesh": 1, "translation": at(10.0)}));
+    b.node(json!({"mesh": 0, "translation": at(20.0), "children": [3]}));
+    b.node(json!({"mesh": 2, "translation": at(30.0)}));
+    b.node(json!({"mesh": 1, "translation": at(40.0)}));
+    b.scene_nodes = Some(vec![0, 4]);
+    let dir = common::temp_dir("source-order");
+    let path = b.write(&dir, "order");
+    let scene = load(&path);
+
+    let quad = [[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]].map(Vec3::from_array);
+    let b_pos = [
+        [0., 0., 0.],
+        [1., 0., 0.],
+        [0., 1., 0.],
+        [2., 0., 0.],
+        [0., 0., 1.],
+    ]
+    .map(Vec3::from_array);
+    let tri = |pos: &[Vec3], x: f32, i: [usize; 3]| i.map(|k| pos[k] + Vec3::new(x, 0.0, 0.0));
+    let mesh_b = |x: f32| {
+        vec![
+            Some(tri(&b_pos, x, [0, 1, 2])),
+            None, // (0, 1, 3) is collinear: dropped, but numbered
+            Some(tri(&b_pos, x, [0, 2, 4])),
+            Some(tri(&b_pos, x, [1, 2, 4])),
+        ]
+    };
+    let mesh_a = |x: f32| {
+        vec![
+            Some(tri(&quad, x, [0, 1, 2])),
+            Some(tri(&quad, x, [0, 2, 3])),
+        ]
+    };
+    // Stack [0, 4]: pop 4 (B at 40); pop 0 (A at 0), push 1, 2; pop 2 (A at 20),
+    // push 3; pop 3 (the fan: deferred); pop 1 (B at 10); then the fan (C at 50).
+    let mut expected = Vec::new();
+    expected.extend(mesh_b(40.0));
+    expected.extend(mesh_a(0.0));
+    expected.extend(mesh_a(20.0));
+    expected.extend(mesh_b(10.0));
+    // glTF fan triangle i = (p_{i+1}, p_{i+2}, p_0).
+    // (node 3's translation composes with its parent's: world x = 20 + 30)
+    expected.push(Some(tri(&quad, 50.0, [1, 2, 0])));
+    expected.push(Some(tri(&quad, 50.0, [2, 3, 0])));
+
+    assert_eq!(scene.stats.degenerate_triangles, 2);
+    assert_eq!(scene.triangle_count(), 12);
+    let mut seen = vec![false; expected.len()];
+    for p in 0..scene.triangle_count() as u32 {
+        let s = scene.source_triangle(p) as usize;
+        assert!(s < expected.len(), "triangle {p}: source {s} out of range");
+        assert!(!seen[s], "source {s} given twice");
+        seen[s] = true;
+        assert_eq!(
+            Some(scene.triangle(p)),
+            expected[s],
+            "triangle {p} has source {s}"
+        );
+    }
+    let unnumbered: Vec<usize> = (0..seen.len()).filter(|&s| !seen[s]).collect();
+    assert_eq!(unnumbered, [1, 9], "only the degenerate ids are unused");
+}

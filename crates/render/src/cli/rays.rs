@@ -74,11 +74,11 @@ fn trace(scene: &Scene, ray: &Ray) -> (f32, u32) {
 }
 
 /// The BVH-ordered triangle index mapped back to the order of the flattened
-/// glTF triangles (Embree's `.tris` order).
-// TODO(bvh-scene): needs the inverse of the post-build reordering; until bvh-scene
-// exposes it, the BVH-ordered index is written (t still agrees with Embree).
-fn source_primitive(_scene: &Scene, bvh_primitive: u32) -> u32 {
-    bvh_primitive
+/// glTF triangles (the peers' `.tris` order, Embree's primitive ids): see
+/// `Scene::source_triangle` for the order and the numbering of dropped
+/// degenerate triangles.
+fn source_primitive(scene: &Scene, bvh_primitive: u32) -> u32 {
+    scene.source_triangle(bvh_primitive)
 }
 
 fn parse_rays(bytes: &[u8]) -> anyhow::Result<Vec<Ray>> {
