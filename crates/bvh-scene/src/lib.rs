@@ -19,17 +19,28 @@
 //! Required extensions accepted: [`SUPPORTED_REQUIRED_EXTENSIONS`]; any other in
 //! `extensionsRequired` is [`SceneError::UnsupportedExtension`].
 //!
-//! # Instancing: flattened
-//! Every instance is transformed to world space. On MetalRoughSpheresNoTextures
-//! (12,209 unique triangles, 1,040,409 in the scene: its meshes share accessors)
-//! that costs ≈ 100 bytes/triangle (104 MB) and a 0.7–1.8 s Medium build on 2 cores,
-//! against a few MB for a two-level BVH; in exchange traversal is a single BVH
-//! walk with no per-instance ray transforms or TLAS/BLAS overlap (two-level
-//! BVHs over overlapping instances traverse many BLASes per ray), shading data
-//! is indexed directly, and the obvhs TLAS/BLAS traversal
-//! (`ray_traverse_tlas_blas`) does not transform rays at all. A two-level
-//! variant was not built and measured here (see the report); flattening keeps
-//! the code and the invariants simple at our scene sizes.
+//! # Instancing: flattened (measured against a two-level BVH)
+//! Every instance is transformed to world space, so traversal is one BVH walk and
+//! shading data is indexed directly by the hit. Both layouts were measured on
+//! MetalRoughSpheresNoTextures (12,207 unique triangles in 123 instances of 26
+//! primitives, 1,040,213 in the scene) by `benches/two_level.rs` (a TLAS over
+//! instance boxes, one CWBVH per unique primitive, rays moved into instance space
+//! unnormalized so `t` stays in world units; obvhs' `ray_traverse_tlas_blas` does
+//! not transform rays, so two nested `ray_traverse` calls):
+//!
+//! | layout | build | BVH + triangles | primary Mrays/CPU-s | random Mrays/CPU-s |
+//! |---|---|---|---|---|
+//! | flattened (this crate) | 1.73 s | 75 MB (+32 MB shading) | 2.50 | 0.78 |
+//! | two-level prototype | 0.014 s | 0.9 MB | 5.03 | 2.53 |
+//!
+//! Two-level wins on that heavily instanced scene (2–2.4× faster traversal, 85×
+//! less memory, 100× faster build; rays enter 0.4–0.8 instance BVHs each), and
+//! still wins with deliberately overlapping instances (2.4–7 BLASes per ray).
+//! Every other scene we ship or stage is not instanced, where two-level saves
+//! nothing and costs a matrix per instance. We keep flattening for now, for the
+//! simplicity of one BVH and direct shading indices; the right next step is the
+//! usual hybrid (single-use meshes flattened, shared meshes as instances) — see
+//! the notes of issue 2.
 //!
 //! # BVH
 //! obvhs PLOC + reinsertion, preset [`LoadOptions::preset`], layout
