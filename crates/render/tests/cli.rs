@@ -2,14 +2,8 @@
 //! and checks its exit status, its messages and the files it writes (opened
 //! with the `exr` crate, as a user's tool would).
 //!
-//! Finding the binary: this test belongs to the root package `suite`, and Cargo
-//! sets `CARGO_BIN_EXE_<name>` only for a package's own binaries, while
-//! `render` is the `render` package's. So the first test that needs it runs
-//! `cargo build -p render --bin render` once per test process, into the same
-//! target directory and with the profile this test was built with (`test` for
-//! `cargo test`, `bench` for `cargo test --release`; both share the `render`
-//! library already built for this test), and runs `<target>/<debug|release>/render`.
-//! The build is a no-op when the binary is up to date, and it is never stale.
+//! The binary is the package's own, so Cargo builds it before this test and
+//! hands over its path in `CARGO_BIN_EXE_render`.
 //!
 //! Scenes are the project's own (`scenes/`); outputs go to
 //! `CARGO_TARGET_TMPDIR/cli/<test>`. No timing is asserted: the signal tests
@@ -19,59 +13,17 @@
 use std::io::{BufRead as _, BufReader, Read as _};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::sync::OnceLock;
 
-/// Where the tests find `scenes/`.
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+/// The repository root, where the tests find `scenes/`.
+const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
 
 fn scene(name: &str) -> PathBuf {
     Path::new(ROOT).join("scenes").join(name)
 }
 
-/// The `render` executable, built on first use (see the module docs).
+/// The `render` executable (built by Cargo for this integration test).
 fn binary() -> &'static Path {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let exe = std::env::current_exe().expect("test executable path");
-        // <target>/<profile dir>/deps/cli-<hash>
-        let profile_dir = exe
-            .parent()
-            .and_then(Path::parent)
-            .expect("test executable lives in <target>/<profile>/deps");
-        let target_dir = profile_dir.parent().expect("target directory");
-        let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
-            Some("debug") => "test",
-            Some("release") => "bench",
-            Some(other) => other,
-            None => panic!("unexpected target layout {}", exe.display()),
-        }
-        .to_owned();
-        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| env!("CARGO").into());
-        let status = Command::new(cargo)
-            .args([
-                "build",
-                "--quiet",
-                "-p",
-                "render",
-                "--bin",
-                "render",
-                "--profile",
-            ])
-            .arg(&profile)
-            .arg("--manifest-path")
-            .arg(Path::new(ROOT).join("Cargo.toml"))
-            .arg("--target-dir")
-            .arg(target_dir)
-            .status()
-            .expect("run cargo build for the render binary");
-        assert!(
-            status.success(),
-            "cargo build -p render --bin render failed"
-        );
-        let bin = profile_dir.join(format!("render{}", std::env::consts::EXE_SUFFIX));
-        assert!(bin.is_file(), "{} missing after the build", bin.display());
-        bin
-    })
+    Path::new(env!("CARGO_BIN_EXE_render"))
 }
 
 /// A fresh, empty directory for one test's outputs.
