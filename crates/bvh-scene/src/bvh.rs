@@ -177,24 +177,17 @@ impl WideNode {
     #[inline(always)]
     fn intersect(&self, ray: &NodeRay, tmax: f32, oct_inv4: u32) -> u32 {
         let (tmin4, tmax4) = (Vec4::splat(ray.tmin), Vec4::splat(tmax));
-        // Near and far plane of a slab by the sign of d (constant per ray: the
-        // branches are predicted; no bounds-checked indexing).
-        let near_far = |lo: Vec4, hi: Vec4, negative: bool| {
-            if negative { (hi, lo) } else { (lo, hi) }
-        };
-        let [neg_x, neg_y, neg_z] = ray.negative;
+        let [nx, ny, nz] = ray.near;
         let mut mask = 0u32;
         for (g, p) in self.planes.iter().enumerate() {
-            // t = (plane − o)·(1/d).
-            let (x0, x1) = near_far(p[0], p[1], neg_x);
-            let (y0, y1) = near_far(p[2], p[3], neg_y);
-            let (z0, z1) = near_far(p[4], p[5], neg_z);
-            let tx0 = (x0 - ray.o[0]) * ray.inv[0];
-            let tx1 = (x1 - ray.o[0]) * ray.inv[0];
-            let ty0 = (y0 - ray.o[1]) * ray.inv[1];
-            let ty1 = (y1 - ray.o[1]) * ray.inv[1];
-            let tz0 = (z0 - ray.o[2]) * ray.inv[2];
-            let tz1 = (z1 - ray.o[2]) * ray.inv[2];
+            // t = (plane − o)·(1/d); near/far planes chosen by the sign of d
+            // (indexing measured fewer instructions than selecting by branches).
+            let tx0 = (p[nx] - ray.o[0]) * ray.inv[0];
+            let tx1 = (p[nx ^ 1] - ray.o[0]) * ray.inv[0];
+            let ty0 = (p[ny] - ray.o[1]) * ray.inv[1];
+            let ty1 = (p[ny ^ 1] - ray.o[1]) * ray.inv[1];
+            let tz0 = (p[nz] - ray.o[2]) * ray.inv[2];
+            let tz1 = (p[nz ^ 1] - ray.o[2]) * ray.inv[2];
             let t0 = tx0.max(ty0).max(tz0.max(tmin4));
             let t1 = tx1.min(ty1).min(tz1.min(tmax4));
             mask |= t0.cmple(t1).bitmask() << (4 * g);
@@ -219,8 +212,8 @@ impl WideNode {
 pub(crate) struct NodeRay {
     o: [Vec4; 3],
     inv: [Vec4; 3],
-    /// d_a < 0 per axis: the near plane of a slab is its maximum.
-    negative: [bool; 3],
+    /// Index (in a node's `planes`) of the near plane per axis: 2a, or 2a + 1 when d_a < 0.
+    near: [usize; 3],
     tmin: f32,
 }
 
@@ -231,7 +224,7 @@ impl NodeRay {
         NodeRay {
             o: o.map(Vec4::splat),
             inv: inv.map(Vec4::splat),
-            negative: d.map(|c| c < 0.0),
+            near: [0, 1, 2].map(|a| 2 * a + usize::from(d[a] < 0.0)),
             tmin: ray.tmin,
         }
     }

@@ -384,6 +384,43 @@ impl Scene {
         (best.1 != usize::MAX).then(|| self.make_hit(&ray, &sheared, best.1, best.0))
     }
 
+    /// [`Scene::intersect_brute_force`] of every ray of `rays`, with identical
+    /// results (each ray still scans the slots in increasing order and keeps the
+    /// first smallest t), but tiled: the rays of the batch meet a block of
+    /// triangles while it is in cache, so a 10⁶-triangle scene (48 MB of slots)
+    /// is read from memory once per batch instead of once per ray.
+    pub fn intersect_brute_force_many(&self, rays: &[Ray]) -> Vec<Option<Hit>> {
+        // 2048 slots × 48 B = 96 KiB: the block stays in L2 across the batch.
+        const BLOCK: usize = 2048;
+        let prepared: Vec<(Ray, ShearedRay)> = rays
+            .iter()
+            .map(|r| {
+                let r = self.to_bvh(r);
+                (r, ShearedRay::new(&r))
+            })
+            .collect();
+        let mut best: Vec<(f32, usize)> =
+            prepared.iter().map(|(r, _)| (r.tmax, usize::MAX)).collect();
+        for start in (0..self.slots.len()).step_by(BLOCK) {
+            let end = (start + BLOCK).min(self.slots.len());
+            for ((ray, sheared), best) in prepared.iter().zip(best.iter_mut()) {
+                for slot in start..end {
+                    let t = self.test(sheared, ray.tmax, slot);
+                    if t < best.0 {
+                        *best = (t, slot);
+                    }
+                }
+            }
+        }
+        prepared
+            .iter()
+            .zip(best)
+            .map(|((ray, sheared), (t, slot))| {
+                (slot != usize::MAX).then(|| self.make_hit(ray, sheared, slot, t))
+            })
+            .collect()
+    }
+
     /// Occlusion by testing every triangle: the oracle for [`Scene::occluded`].
     pub fn occluded_brute_force(&self, origin: Vec3, direction: Vec3, t_max: f32) -> bool {
         if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {

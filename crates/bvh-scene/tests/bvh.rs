@@ -90,13 +90,25 @@ fn check_scene(
     // the closest brute-force hit answers both oracles (halving the brute force).
     // `occluded_brute_force` itself is checked against that on the first rays.
     let expected: Vec<(Option<Hit>, bool)> = queries
-        .par_iter()
-        .map(|q| {
-            let hit = reference.intersect_brute_force(&q.ray);
-            let blocked = hit.is_some_and(|h| h.t < q.t_max);
-            (hit, blocked)
+        .par_chunks(64)
+        .flat_map_iter(|chunk| {
+            let rays: Vec<Ray> = chunk.iter().map(|q| q.ray).collect();
+            let hits = reference.intersect_brute_force_many(&rays);
+            chunk.iter().zip(hits).map(|(q, hit)| {
+                let blocked = hit.is_some_and(|h| h.t < q.t_max);
+                (hit, blocked)
+            })
         })
         .collect();
+    // The tiled oracle is the plain one, reordered: check that on the first rays.
+    for (q, e) in queries.iter().zip(&expected).take(200) {
+        let plain = reference.intersect_brute_force(&q.ray);
+        assert_eq!(
+            plain.map(|h| (h.t, h.primitive)),
+            e.0.map(|h| (h.t, h.primitive)),
+            "{name}: tiled brute force differs"
+        );
+    }
     for (q, e) in queries.iter().zip(&expected).take(1000) {
         let o =
             reference.occluded_brute_force(q.ray.origin.into(), q.ray.direction.into(), q.t_max);
