@@ -12,11 +12,11 @@ test -s "$out" || { echo "no output file $out"; exit 1; }
 if command -v exrheader >/dev/null 2>&1; then
   hdr=$(exrheader "$out")
   echo "$hdr" | head -n 40
-  for want in 'compression: zip' 'chromaticities' 'renderStatus' 'integrator' 'software' \
+  for want in 'compression (type compression): zip' 'chromaticities' 'renderStatus' 'integrator' 'software' \
               ' R, 32-bit floating-point' ' G, 32-bit floating-point' ' B, 32-bit floating-point' ' A, 32-bit floating-point'; do
     echo "$hdr" | grep -qiF -- "$want" || { echo "exrheader: missing '$want'"; exit 1; }
   done
-  echo "$hdr" | grep -iA1 'renderStatus' | grep -qi complete || { echo "renderStatus is not complete"; exit 1; }
+  echo "$hdr" | grep -i 'renderStatus' | grep -qi '"complete"' || { echo "renderStatus is not complete"; exit 1; }
   echo "exrheader checks passed"
 else
   echo "exrheader not installed: skipped the OpenEXR-tool check"
