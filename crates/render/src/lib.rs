@@ -23,6 +23,7 @@ pub mod metrics;
 pub mod output;
 pub mod plot;
 pub mod renderer;
+mod sampler;
 pub mod settings;
 
 pub use compare::{CompareOutput, compare};

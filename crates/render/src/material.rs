@@ -41,7 +41,7 @@
 use brdf::phong::{cos_alpha, mirror_normalization};
 use brdf::{BlinnNorm, BlinnPhong, Bsdf, Glossy, Lambert, Material, Mix, PhongMirror};
 use bvh_scene::{Hit, LobeForm, Scene};
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use std::f32::consts::FRAC_1_PI as INV_PI;
 
@@ -162,20 +162,100 @@ pub fn surface_material(scene: &Scene, hit: &Hit) -> SurfaceMaterial {
     let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
     let mat = scene.materials.get(hit.material as usize);
     match mat.and_then(|m| m.lecture) {
-        Some(lp) => from_lecture(
-            LectureCoeffs {
-                ka: lp.ka,
-                kd: lp.kd,
-                km: lp.km,
-                s: lp.shininess.clamp(0.0, MAX_SHININESS),
-                lobe: lp.lobe,
-            },
-            base,
-        ),
+        Some(lp) => from_lecture(lecture_coeffs(&lp), base),
         None => {
             let mr = scene.metallic_roughness(hit);
             from_pbr(base, mr.x, mr.y)
         }
+    }
+}
+
+/// The mapping table evaluated once per material at scene preparation, so a
+/// hit costs a lookup instead of [`surface_material`]'s conversion (whose
+/// `lobe_norm` calls `powf`). [`MaterialTable::at`] returns exactly what
+/// `surface_material` returns, bit for bit:
+/// - lecture extras: the coefficients and the BSDF are constants of the
+///   material (the base colour enters only `SurfaceMaterial::base_color`,
+///   which is read at the hit);
+/// - glTF PBR: `from_pbr` of the material's factors, used at a hit whose base
+///   colour and (metallic, roughness) equal the factors bit for bit (no
+///   texture or vertex colour changes them there); any other hit converts.
+#[derive(Clone, Debug)]
+pub struct MaterialTable {
+    entries: Vec<MaterialEntry>,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum MaterialEntry {
+    Lecture(SurfaceMaterial),
+    Pbr {
+        base: Vec3,
+        metallic_roughness: Vec2,
+        material: SurfaceMaterial,
+    },
+}
+
+/// Bitwise equality: the cached conversion is reused only for identical inputs.
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+impl MaterialTable {
+    pub fn new(scene: &Scene) -> MaterialTable {
+        let entries = scene
+            .materials
+            .iter()
+            .map(|m| {
+                let base = m.base_color.truncate().max(Vec3::ZERO);
+                match m.lecture {
+                    Some(lp) => MaterialEntry::Lecture(from_lecture(lecture_coeffs(&lp), base)),
+                    None => MaterialEntry::Pbr {
+                        base,
+                        metallic_roughness: Vec2::new(m.metallic, m.roughness),
+                        material: from_pbr(base, m.metallic, m.roughness),
+                    },
+                }
+            })
+            .collect();
+        MaterialTable { entries }
+    }
+
+    /// [`surface_material`] at `hit`.
+    pub fn at(&self, scene: &Scene, hit: &Hit) -> SurfaceMaterial {
+        let Some(entry) = self.entries.get(hit.material as usize) else {
+            return surface_material(scene, hit);
+        };
+        let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
+        match entry {
+            MaterialEntry::Lecture(m) => SurfaceMaterial {
+                base_color: base,
+                ..*m
+            },
+            MaterialEntry::Pbr {
+                base: b,
+                metallic_roughness,
+                material,
+            } => {
+                let mr = scene.metallic_roughness(hit);
+                if same_bits(&base.to_array(), &b.to_array())
+                    && same_bits(&mr.to_array(), &metallic_roughness.to_array())
+                {
+                    *material
+                } else {
+                    from_pbr(base, mr.x, mr.y)
+                }
+            }
+        }
+    }
+}
+
+fn lecture_coeffs(lp: &bvh_scene::LectureParams) -> LectureCoeffs {
+    LectureCoeffs {
+        ka: lp.ka,
+        kd: lp.kd,
+        km: lp.km,
+        s: lp.shininess.clamp(0.0, MAX_SHININESS),
+        lobe: lp.lobe,
     }
 }
 
@@ -249,6 +329,62 @@ mod tests {
             let m = from_pbr(Vec3::ONE, 0.0, r);
             assert!((m.bsdf.rho_d + m.bsdf.rho_s).max_element() <= 1.0 + 1e-6);
         }
+    }
+
+    /// `MaterialTable::at` equals `surface_material` at every hit of rays from
+    /// inside and around scenes with lecture extras, PBR factors and textures.
+    #[test]
+    fn material_table_equals_per_hit_conversion() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+        let mut hits_checked = 0;
+        for name in [
+            "cornell-box.gltf",
+            "feature-textured.gltf",
+            "furnace.gltf",
+            "feature-lights.gltf",
+            "lecture-point-phong.gltf",
+        ] {
+            let path = dir.join(name);
+            if !path.exists() {
+                eprintln!("skipping {name}: {} is absent", path.display());
+                continue;
+            }
+            let scene = Scene::load(&path, &bvh_scene::LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            let table = MaterialTable::new(&scene);
+            let (lo, hi) = (Vec3::from(scene.bounds.min), Vec3::from(scene.bounds.max));
+            let centre = 0.5 * (lo + hi);
+            let origins = [
+                centre,
+                centre + 0.4 * (hi - lo),
+                centre - 0.4 * (hi - lo),
+                centre + 2.0 * (hi - lo),
+            ];
+            // Fibonacci-sphere directions (Marques et al. 2013): even coverage.
+            let n = 1500;
+            for o in origins {
+                for k in 0..n {
+                    let z = 1.0 - (2.0 * k as f32 + 1.0) / n as f32;
+                    let r = (1.0 - z * z).max(0.0).sqrt();
+                    let phi = k as f32 * 2.399_963;
+                    let d = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+                    let ray = bvh_scene::Ray::new(o.into(), d.into(), 0.0, f32::INFINITY);
+                    let Some(hit) = scene.intersect(&ray) else {
+                        continue;
+                    };
+                    let a = table.at(&scene, &hit);
+                    let b = surface_material(&scene, &hit);
+                    // Debug prints every f32 exactly (and -0 apart from 0).
+                    assert_eq!(
+                        format!("{a:?}"),
+                        format!("{b:?}"),
+                        "{name} ray {k} from {o}"
+                    );
+                    hits_checked += 1;
+                }
+            }
+        }
+        assert!(hits_checked > 1000, "only {hits_checked} hits");
     }
 
     /// Extras with `Kd = ρ/π` give Lambert `ρ`; the physical lobe's peak equals `Km`.

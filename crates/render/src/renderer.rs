@@ -26,11 +26,13 @@ use crate::environment::{Environment, EnvironmentError};
 use crate::film::{Film, PixelRect};
 use crate::integrator::{Counters, Integrator, SampleResult, SceneContext, Shadows};
 use crate::lights::LightSet;
+use crate::material::MaterialTable;
+use crate::sampler::PixelSobol;
 use crate::settings::{
     CropWindow, EnvironmentSpec, IntegratorKind, PixelFilter, RenderSettings, SamplerKind,
     SettingsError,
 };
-use brdf::{PcgSampler, Sampler, SobolSampler};
+use brdf::{PcgSampler, Sampler};
 
 /// Side of a square render tile, pixels.
 pub const TILE_SIZE: u32 = 16;
@@ -170,6 +172,7 @@ pub(crate) fn prepare<'a>(
     let ctx = SceneContext {
         scene,
         lights: LightSet::new(scene, drop_default),
+        materials: MaterialTable::new(scene),
         environment,
         ambient: settings
             .ambient
@@ -280,7 +283,7 @@ pub fn probe_ray(
             });
         }
         SamplerKind::Sobol => {
-            let mut s = SobolSampler::new(settings.seed);
+            let mut s = PixelSobol::new(settings.seed);
             run(&mut |i| {
                 s.start_pixel_sample(UVec2::ZERO, i);
                 let _jitter = s.next_2d();
@@ -564,7 +567,7 @@ fn render_tile(
             settings,
             rect,
             stopped,
-            SobolSampler::new(settings.seed),
+            PixelSobol::new(settings.seed),
         ),
     }
 }

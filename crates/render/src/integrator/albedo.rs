@@ -14,7 +14,7 @@ pub(super) fn li(ctx: &SceneContext, ray: &Ray, counters: &mut Counters) -> Samp
     match ctx.scene.intersect(ray) {
         None => SampleResult::miss(ctx.environment.radiance(dir)),
         Some(hit) => {
-            let mat = crate::material::surface_material(ctx.scene, &hit);
+            let mat = ctx.materials.at(ctx.scene, &hit);
             let cos = hit.shading_normal.dot(dir).abs();
             let radiance = mat.base_color * cos + ctx.scene.emission(&hit);
             first_hit_aovs(radiance, &hit, &mat)

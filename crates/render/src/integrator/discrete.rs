@@ -17,7 +17,6 @@ use super::{
     Counters, SHADOW_EPS, SampleResult, SceneContext, Shadows, first_hit_aovs, offset_origin,
 };
 use crate::lights::punctual_at;
-use crate::material::surface_material;
 
 pub(super) fn li(ctx: &SceneContext, ray: &Ray, counters: &mut Counters) -> SampleResult {
     counters.rays += 1;
@@ -25,7 +24,7 @@ pub(super) fn li(ctx: &SceneContext, ray: &Ray, counters: &mut Counters) -> Samp
     let Some(hit) = ctx.scene.intersect(ray) else {
         return SampleResult::miss(ctx.environment.radiance(dir));
     };
-    let mat = surface_material(ctx.scene, &hit);
+    let mat = ctx.materials.at(ctx.scene, &hit);
     let sp = ShadingPoint::new(&hit, dir);
     let wo = sp.wo_local();
     let lec = &mat.lecture;

@@ -13,7 +13,6 @@ use glam::Vec3;
 
 use super::shading::ShadingPoint;
 use super::{Counters, SampleResult, SceneContext, first_hit_aovs, spawn_ray};
-use crate::material::surface_material;
 use crate::settings::Strategy;
 use brdf::Sampler;
 use brdf::warp::{
@@ -33,7 +32,7 @@ pub(super) fn li<S: Sampler>(
     let Some(hit) = ctx.scene.intersect(ray) else {
         return SampleResult::miss(ctx.environment.radiance(dir));
     };
-    let mat = surface_material(ctx.scene, &hit);
+    let mat = ctx.materials.at(ctx.scene, &hit);
     let sp = ShadingPoint::new(&hit, dir);
     let wo = sp.wo_local();
     let mut l = ctx.scene.emission(&hit);

@@ -18,7 +18,7 @@ use glam::{Vec3, Vec3A};
 
 use crate::environment::Environment;
 use crate::lights::LightSet;
-use crate::material::SurfaceMaterial;
+use crate::material::{MaterialTable, SurfaceMaterial};
 use crate::settings::{IntegratorKind, Strategy};
 use brdf::Sampler;
 
@@ -96,6 +96,8 @@ pub(crate) enum Shadows {
 pub(crate) struct SceneContext<'a> {
     pub scene: &'a Scene,
     pub lights: LightSet,
+    /// The scene's materials converted once ([`MaterialTable`]).
+    pub materials: MaterialTable,
     pub environment: Environment,
     /// `Ia` of the discrete model.
     pub ambient: Vec3,

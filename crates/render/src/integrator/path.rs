@@ -28,7 +28,6 @@ use super::{
     power_heuristic, spawn_ray,
 };
 use crate::lights::{AreaSample, punctual_at};
-use crate::material::surface_material;
 use brdf::Sampler;
 
 /// Bounces before Russian roulette starts.
@@ -64,7 +63,7 @@ pub(super) fn li<S: Sampler>(
             }
             break;
         };
-        let mat = surface_material(ctx.scene, &hit);
+        let mat = ctx.materials.at(ctx.scene, &hit);
         if first.is_none() {
             first = Some(first_hit_aovs(Vec3::ZERO, &hit, &mat));
         }

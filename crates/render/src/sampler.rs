@@ -1,0 +1,258 @@
+//! The render loop's Sobol sampler: [`brdf::SobolSampler`]'s numbers, bit for
+//! bit, at a fraction of the cost.
+//!
+//! `brdf::SobolSampler` derives three scramble seeds per dimension from
+//! `hash(seed, pixel.x, pixel.y, dimension)` (9 SplitMix64 rounds) on every
+//! draw, and its second Sobol dimension loops over all 32 bits of the
+//! shuffled index. Both are pure functions of (seed, pixel, dimension) and of
+//! the index, so this sampler computes the same values from:
+//! - the hash state after `(seed, x, y)`, once per pixel (the hash is a left
+//!   fold, `brdf::sampler::hash_words`), so a dimension's seeds cost the
+//!   fold's last step;
+//! - a per-pixel cache of those seeds, filled in dimension order by the
+//!   pixel's first sample and reused by its other samples (the render loop
+//!   draws a pixel's samples one after the other);
+//! - the second dimension's generator matrix as four 256-entry byte tables
+//!   (the map is linear over GF(2): the XOR of the columns of the set bits).
+//!
+//! Determinism is unchanged: every value is still a function of
+//! (seed, pixel, sample index, dimension) only; the cache holds only such
+//! functions. Tests check equality with `brdf::SobolSampler` draw for draw.
+
+use brdf::Sampler;
+use brdf::sampler::{hash_words, nested_uniform_scramble};
+use glam::{UVec2, Vec2};
+
+/// Largest number of dimensions whose seeds are cached per pixel (12 KiB);
+/// deeper dimensions of an unusually long path are hashed on every draw.
+const MAX_CACHED_DIMENSIONS: usize = 1024;
+
+/// `hash_words`' per-word offset (brdf::sampler, the fold's step).
+const HASH_WORD_OFFSET: u64 = 0x632b_e59b_d9b4_e019;
+
+/// SplitMix64 finalizer (Steele, Lea, Flood 2014), as brdf::sampler's `mix64`.
+fn mix64(mut x: u64) -> u64 {
+    x ^= x >> 30;
+    x = x.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x ^= x >> 27;
+    x = x.wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+/// `[0, 1)` from the high 24 bits, as brdf::sampler's `to_unit_f32`.
+fn to_unit_f32(x: u32) -> f32 {
+    (x >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+}
+
+/// `x ↦ bit-reversed Laine–Karras permutation of x`, i.e.
+/// `nested_uniform_scramble(x.reverse_bits(), seed)`: the first Sobol
+/// dimension (van der Corput, `reverse_bits(i)`) after Owen scrambling.
+fn scrambled_radical_inverse(i: u32, seed: u32) -> u32 {
+    nested_uniform_scramble(i.reverse_bits(), seed)
+}
+
+/// Direction numbers of the second Sobol dimension (Joe & Kuo 2008, dimension
+/// 2: `v₀ = 2³¹`, `vⱼ = vⱼ₋₁ ⊕ (vⱼ₋₁ >> 1)`), as brdf::sampler's `SOBOL_DIM1`.
+const fn sobol_dim1_directions() -> [u32; 32] {
+    let mut v = [0u32; 32];
+    v[0] = 1 << 31;
+    let mut j = 1;
+    while j < 32 {
+        v[j] = v[j - 1] ^ (v[j - 1] >> 1);
+        j += 1;
+    }
+    v
+}
+
+/// `SOBOL_DIM1_BYTES[k][b]` = XOR of the direction numbers `v[8k + j]` over the
+/// set bits `j` of byte `b`: the generator matrix applied to byte `k` of an index.
+const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
+    let v = sobol_dim1_directions();
+    let mut t = [[0u32; 256]; 4];
+    let mut k = 0;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            let mut x = 0u32;
+            let mut j = 0;
+            while j < 8 {
+                if b & (1 << j) != 0 {
+                    x ^= v[8 * k + j];
+                }
+                j += 1;
+            }
+            t[k][b] = x;
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+};
+
+/// Second Sobol dimension of `index`: equals `brdf::sampler::sobol_dim1(index)`.
+fn sobol_dim1(index: u32) -> u32 {
+    let [b0, b1, b2, b3] = index.to_le_bytes();
+    SOBOL_DIM1_BYTES[0][b0 as usize]
+        ^ SOBOL_DIM1_BYTES[1][b1 as usize]
+        ^ SOBOL_DIM1_BYTES[2][b2 as usize]
+        ^ SOBOL_DIM1_BYTES[3][b3 as usize]
+}
+
+/// `brdf::SobolSampler` with the per-pixel hash prefix and seed cache of the
+/// module docs. One per tile (or per thread): the cache belongs to the pixel
+/// of the last `start_pixel_sample`.
+#[derive(Clone, Debug)]
+pub(crate) struct PixelSobol {
+    seed: u64,
+    /// The pixel `pixel_hash` and `seeds` belong to; `None` before the first sample.
+    cached_pixel: Option<UVec2>,
+    /// `hash_words(&[seed, x, y])`: the hash state before the dimension word.
+    pixel_hash: u64,
+    /// Scramble seeds of dimensions `0 .. seeds.len()` of `cached_pixel`.
+    seeds: Vec<[u32; 3]>,
+    index: u32,
+    dimension: u32,
+}
+
+impl PixelSobol {
+    pub fn new(seed: u64) -> PixelSobol {
+        PixelSobol {
+            seed,
+            cached_pixel: None,
+            pixel_hash: 0,
+            seeds: Vec::new(),
+            index: 0,
+            dimension: 0,
+        }
+    }
+
+    /// `brdf::SobolSampler::dimension_seeds` of dimension `d`: index shuffle, x and y scramble.
+    fn hash_seeds(&self, d: u32) -> [u32; 3] {
+        // The fold step of `hash_words` for the last word, `d`.
+        let h = mix64(self.pixel_hash ^ mix64(u64::from(d).wrapping_add(HASH_WORD_OFFSET)));
+        let h2 = mix64(h);
+        [h as u32, (h >> 32) as u32, h2 as u32]
+    }
+
+    /// The seeds of the current dimension; advances the dimension.
+    fn dimension_seeds(&mut self) -> [u32; 3] {
+        let d = self.dimension;
+        self.dimension = d.wrapping_add(1);
+        let di = d as usize;
+        if let Some(s) = self.seeds.get(di) {
+            return *s;
+        }
+        let s = self.hash_seeds(d);
+        // Dimensions are drawn in order from 0, so `di == seeds.len()` here.
+        if di == self.seeds.len() && di < MAX_CACHED_DIMENSIONS {
+            self.seeds.push(s);
+        }
+        s
+    }
+}
+
+impl Sampler for PixelSobol {
+    fn start_pixel_sample(&mut self, pixel: UVec2, index: u32) {
+        if self.cached_pixel != Some(pixel) {
+            self.cached_pixel = Some(pixel);
+            self.pixel_hash = hash_words(&[self.seed, u64::from(pixel.x), u64::from(pixel.y)]);
+            self.seeds.clear();
+        }
+        self.index = index;
+        self.dimension = 0;
+    }
+
+    fn next_1d(&mut self) -> f32 {
+        let [s_index, s_x, _] = self.dimension_seeds();
+        let i = nested_uniform_scramble(self.index, s_index);
+        to_unit_f32(scrambled_radical_inverse(i, s_x))
+    }
+
+    fn next_2d(&mut self) -> Vec2 {
+        let [s_index, s_x, s_y] = self.dimension_seeds();
+        let i = nested_uniform_scramble(self.index, s_index);
+        Vec2::new(
+            to_unit_f32(scrambled_radical_inverse(i, s_x)),
+            to_unit_f32(nested_uniform_scramble(sobol_dim1(i), s_y)),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use brdf::SobolSampler;
+
+    /// SplitMix64 (Steele et al. 2014) as a test-input generator.
+    fn splitmix(state: &mut u64) -> u64 {
+        *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        mix64(*state)
+    }
+
+    #[test]
+    fn dim1_tables_equal_the_bit_loop() {
+        let mut st = 7u64;
+        let edge = [0, 1, 2, 3, 255, 256, 65535, 1 << 31, u32::MAX];
+        let random = (0..10_000).map(|_| splitmix(&mut st) as u32);
+        for i in edge
+            .into_iter()
+            .chain((0..4096).map(|i| i as u32))
+            .chain(random)
+        {
+            assert_eq!(sobol_dim1(i), brdf::sampler::sobol_dim1(i), "index {i:#x}");
+        }
+    }
+
+    /// Draw for draw equal to `brdf::SobolSampler`: pixels revisited out of
+    /// order, indices in any order, paths of random length (some past the
+    /// cached dimensions), 1D and 2D draws mixed.
+    #[test]
+    fn equals_brdf_sobol_bit_for_bit() {
+        for seed in [0u64, 1, 0xdead_beef_cafe] {
+            let mut fast = PixelSobol::new(seed);
+            let mut reference = SobolSampler::new(seed);
+            let mut st = seed ^ 0x1234;
+            let pixels = [
+                UVec2::ZERO,
+                UVec2::new(1, 0),
+                UVec2::new(255, 17),
+                UVec2::new(3, 3),
+            ];
+            for round in 0..400 {
+                let pixel = pixels[(splitmix(&mut st) % 4) as usize];
+                let samples = 1 + splitmix(&mut st) % 8;
+                for _ in 0..samples {
+                    let index = if round % 3 == 0 {
+                        splitmix(&mut st) as u32
+                    } else {
+                        (splitmix(&mut st) % 64) as u32
+                    };
+                    fast.start_pixel_sample(pixel, index);
+                    reference.start_pixel_sample(pixel, index);
+                    let dims = if round == 7 {
+                        MAX_CACHED_DIMENSIONS as u64 + 50
+                    } else {
+                        splitmix(&mut st) % 40
+                    };
+                    for d in 0..dims {
+                        if splitmix(&mut st) & 1 == 0 {
+                            let (a, b) = (fast.next_1d(), reference.next_1d());
+                            assert_eq!(
+                                a.to_bits(),
+                                b.to_bits(),
+                                "1d seed {seed} {pixel} {index} dim {d}"
+                            );
+                        } else {
+                            let (a, b) = (fast.next_2d(), reference.next_2d());
+                            assert_eq!(
+                                (a.x.to_bits(), a.y.to_bits()),
+                                (b.x.to_bits(), b.y.to_bits()),
+                                "2d seed {seed} {pixel} {index} dim {d}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
