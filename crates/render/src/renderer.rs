@@ -27,7 +27,7 @@ use crate::film::{Film, PixelRect};
 use crate::integrator::{Counters, Integrator, SampleResult, SceneContext, Shadows};
 use crate::lights::LightSet;
 use crate::material::MaterialTable;
-use crate::sampler::PixelSobol;
+use crate::sampler::{PixelSobol, SkipSampler};
 use crate::settings::{
     CropWindow, EnvironmentSpec, IntegratorKind, PixelFilter, RenderSettings, SamplerKind,
     SettingsError,
@@ -572,7 +572,7 @@ fn render_tile(
     }
 }
 
-fn render_tile_with<S: Sampler>(
+fn render_tile_with<S: SkipSampler>(
     prepared: &Prepared,
     integrator: &Integrator,
     settings: &RenderSettings,

@@ -13,7 +13,12 @@
 //!   pixel's first sample and reused by its other samples (the render loop
 //!   draws a pixel's samples one after the other);
 //! - the second dimension's generator matrix as four 256-entry byte tables
-//!   (the map is linear over GF(2): the XOR of the columns of the set bits).
+//!   (the map is linear over GF(2): the XOR of the columns of the set bits),
+//!   stored bit-reversed, and the index bit-reversed once per sample: a 2D
+//!   draw reverses bits 3 times instead of 5 (x86-64 has no bit-reverse
+//!   instruction);
+//! - [`SkipSampler`]: a dimension whose value the estimator would not use
+//!   (no emissive triangles, a black environment) is skipped, not computed.
 //!
 //! Determinism is unchanged: every value is still a function of
 //! (seed, pixel, sample index, dimension) only; the cache holds only such
@@ -44,11 +49,13 @@ fn to_unit_f32(x: u32) -> f32 {
     (x >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
 }
 
-/// `x ↦ bit-reversed Laine–Karras permutation of x`, i.e.
-/// `nested_uniform_scramble(x.reverse_bits(), seed)`: the first Sobol
-/// dimension (van der Corput, `reverse_bits(i)`) after Owen scrambling.
-fn scrambled_radical_inverse(i: u32, seed: u32) -> u32 {
-    nested_uniform_scramble(i.reverse_bits(), seed)
+/// The Laine–Karras permutation of brdf::sampler (private there):
+/// `nested_uniform_scramble(x, s) = reverse(lk(reverse(x), s))`, so
+/// `lk(x, s) = reverse(nested_uniform_scramble(reverse(x), s))`; the compiler
+/// folds the double reversals away (`bitreverse(bitreverse(x)) = x`).
+#[inline(always)]
+fn laine_karras(x: u32, seed: u32) -> u32 {
+    nested_uniform_scramble(x.reverse_bits(), seed).reverse_bits()
 }
 
 /// Direction numbers of the second Sobol dimension (Joe & Kuo 2008, dimension
@@ -89,14 +96,52 @@ const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
     t
 };
 
-/// Second Sobol dimension of `index`: equals `brdf::sampler::sobol_dim1(index)`.
-fn sobol_dim1(index: u32) -> u32 {
+/// [`SOBOL_DIM1_BYTES`] with every entry bit-reversed (reversal is a bit
+/// permutation, so it commutes with the XOR of columns).
+const SOBOL_DIM1_BYTES_REVERSED: [[u32; 256]; 4] = {
+    let mut t = SOBOL_DIM1_BYTES;
+    let mut k = 0;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            t[k][b] = t[k][b].reverse_bits();
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+};
+
+fn byte_table_product(table: &[[u32; 256]; 4], index: u32) -> u32 {
     let [b0, b1, b2, b3] = index.to_le_bytes();
-    SOBOL_DIM1_BYTES[0][b0 as usize]
-        ^ SOBOL_DIM1_BYTES[1][b1 as usize]
-        ^ SOBOL_DIM1_BYTES[2][b2 as usize]
-        ^ SOBOL_DIM1_BYTES[3][b3 as usize]
+    table[0][b0 as usize] ^ table[1][b1 as usize] ^ table[2][b2 as usize] ^ table[3][b3 as usize]
 }
+
+/// Second Sobol dimension of `index`: equals `brdf::sampler::sobol_dim1(index)`.
+#[cfg(test)]
+fn sobol_dim1(index: u32) -> u32 {
+    byte_table_product(&SOBOL_DIM1_BYTES, index)
+}
+
+/// `sobol_dim1(index).reverse_bits()`.
+fn sobol_dim1_reversed(index: u32) -> u32 {
+    byte_table_product(&SOBOL_DIM1_BYTES_REVERSED, index)
+}
+
+/// A [`Sampler`] that can pass over a dimension without computing its value.
+/// After `skip_1d` / `skip_2d` the sampler is in the state `next_1d` /
+/// `next_2d` would leave it in, so later dimensions keep their values.
+pub(crate) trait SkipSampler: Sampler {
+    fn skip_1d(&mut self) {
+        let _ = self.next_1d();
+    }
+    fn skip_2d(&mut self) {
+        let _ = self.next_2d();
+    }
+}
+
+/// A PCG stream advances by the draws; skipping is drawing.
+impl SkipSampler for brdf::PcgSampler {}
 
 /// `brdf::SobolSampler` with the per-pixel hash prefix and seed cache of the
 /// module docs. One per tile (or per thread): the cache belongs to the pixel
@@ -111,6 +156,8 @@ pub(crate) struct PixelSobol {
     /// Scramble seeds of dimensions `0 .. seeds.len()` of `cached_pixel`.
     seeds: Vec<[u32; 3]>,
     index: u32,
+    /// `index.reverse_bits()`.
+    index_reversed: u32,
     dimension: u32,
 }
 
@@ -122,6 +169,7 @@ impl PixelSobol {
             pixel_hash: 0,
             seeds: Vec::new(),
             index: 0,
+            index_reversed: 0,
             dimension: 0,
         }
     }
@@ -132,6 +180,23 @@ impl PixelSobol {
         let h = mix64(self.pixel_hash ^ mix64(u64::from(d).wrapping_add(HASH_WORD_OFFSET)));
         let h2 = mix64(h);
         [h as u32, (h >> 32) as u32, h2 as u32]
+    }
+
+    /// Advances the dimension; caches its seeds when it is the next uncached one
+    /// (so the cache stays a prefix).
+    fn skip_dimension(&mut self) {
+        let d = self.dimension;
+        self.dimension = d.wrapping_add(1);
+        let di = d as usize;
+        if di == self.seeds.len() && di < MAX_CACHED_DIMENSIONS {
+            let s = self.hash_seeds(d);
+            self.seeds.push(s);
+        }
+    }
+
+    /// `nested_uniform_scramble(index, s_index)`: the dimension's shuffled index.
+    fn shuffled_index(&self, s_index: u32) -> u32 {
+        laine_karras(self.index_reversed, s_index).reverse_bits()
     }
 
     /// The seeds of the current dimension; advances the dimension.
@@ -159,22 +224,34 @@ impl Sampler for PixelSobol {
             self.seeds.clear();
         }
         self.index = index;
+        self.index_reversed = index.reverse_bits();
         self.dimension = 0;
     }
 
+    // brdf: x = nested_uniform_scramble(i.reverse_bits(), s_x) = reverse(lk(i, s_x)).
     fn next_1d(&mut self) -> f32 {
         let [s_index, s_x, _] = self.dimension_seeds();
-        let i = nested_uniform_scramble(self.index, s_index);
-        to_unit_f32(scrambled_radical_inverse(i, s_x))
+        let i = self.shuffled_index(s_index);
+        to_unit_f32(laine_karras(i, s_x).reverse_bits())
     }
 
+    // brdf: y = nested_uniform_scramble(sobol_dim1(i), s_y) = reverse(lk(reverse(sobol_dim1(i)), s_y)).
     fn next_2d(&mut self) -> Vec2 {
         let [s_index, s_x, s_y] = self.dimension_seeds();
-        let i = nested_uniform_scramble(self.index, s_index);
+        let i = self.shuffled_index(s_index);
         Vec2::new(
-            to_unit_f32(scrambled_radical_inverse(i, s_x)),
-            to_unit_f32(nested_uniform_scramble(sobol_dim1(i), s_y)),
+            to_unit_f32(laine_karras(i, s_x).reverse_bits()),
+            to_unit_f32(laine_karras(sobol_dim1_reversed(i), s_y).reverse_bits()),
         )
+    }
+}
+
+impl SkipSampler for PixelSobol {
+    fn skip_1d(&mut self) {
+        self.skip_dimension();
+    }
+    fn skip_2d(&mut self) {
+        self.skip_dimension();
     }
 }
 
@@ -191,6 +268,10 @@ mod tests {
 
     #[test]
     fn dim1_tables_equal_the_bit_loop() {
+        assert_eq!(
+            laine_karras(0x1234_5678, 99).reverse_bits(),
+            nested_uniform_scramble(0x1e6a_2c48, 99)
+        );
         let mut st = 7u64;
         let edge = [0, 1, 2, 3, 255, 256, 65535, 1 << 31, u32::MAX];
         let random = (0..10_000).map(|_| splitmix(&mut st) as u32);
@@ -200,6 +281,7 @@ mod tests {
             .chain(random)
         {
             assert_eq!(sobol_dim1(i), brdf::sampler::sobol_dim1(i), "index {i:#x}");
+            assert_eq!(sobol_dim1_reversed(i), sobol_dim1(i).reverse_bits());
         }
     }
 
@@ -235,7 +317,17 @@ mod tests {
                         splitmix(&mut st) % 40
                     };
                     for d in 0..dims {
-                        if splitmix(&mut st) & 1 == 0 {
+                        let r = splitmix(&mut st);
+                        if r % 7 == 0 {
+                            // Skipping keeps every later dimension's value.
+                            if r & 8 == 0 {
+                                fast.skip_1d();
+                                reference.next_1d();
+                            } else {
+                                fast.skip_2d();
+                                reference.next_2d();
+                            }
+                        } else if r & 1 == 0 {
                             let (a, b) = (fast.next_1d(), reference.next_1d());
                             assert_eq!(
                                 a.to_bits(),

@@ -19,8 +19,8 @@ use glam::{Vec3, Vec3A};
 use crate::environment::Environment;
 use crate::lights::LightSet;
 use crate::material::{MaterialTable, SurfaceMaterial};
+use crate::sampler::SkipSampler;
 use crate::settings::{IntegratorKind, Strategy};
-use brdf::Sampler;
 
 /// Relative shortening of shadow rays toward sampled points on emitters: the
 /// segment ends `d·1e-4` before the light, far above the offset origin's error
@@ -130,7 +130,7 @@ impl Integrator {
         }
     }
 
-    pub fn li<S: Sampler>(
+    pub fn li<S: SkipSampler>(
         &self,
         ctx: &SceneContext,
         ray: &Ray,

@@ -28,14 +28,14 @@ use super::{
     power_heuristic, spawn_ray,
 };
 use crate::lights::{AreaSample, punctual_at};
-use brdf::Sampler;
+use crate::sampler::SkipSampler;
 
 /// Bounces before Russian roulette starts.
 const RR_START_BOUNCE: u32 = 3;
 /// Upper bound of the continuation probability.
 const RR_MAX_CONTINUE: f32 = 0.95;
 
-pub(super) fn li<S: Sampler>(
+pub(super) fn li<S: SkipSampler>(
     ctx: &SceneContext,
     camera_ray: &Ray,
     sampler: &mut S,
@@ -112,10 +112,19 @@ pub(super) fn li<S: Sampler>(
             let li = ps.distance.map_or(ps.intensity, |d| ps.intensity / (d * d));
             l += beta * f * li * wi.z;
         }
-        // One emissive triangle, MIS against the BSDF.
-        let uc = sampler.next_1d();
-        let u = sampler.next_2d();
-        if let Some(a) = ctx.lights.sample_area(sp.p, uc, u) {
+        // One emissive triangle, MIS against the BSDF. Without emissive
+        // triangles `sample_area` returns `None` for any numbers: their two
+        // dimensions are skipped (the later ones keep their values).
+        let area_sample = if ctx.lights.has_area() {
+            let uc = sampler.next_1d();
+            let u = sampler.next_2d();
+            ctx.lights.sample_area(sp.p, uc, u)
+        } else {
+            sampler.skip_1d();
+            sampler.skip_2d();
+            None
+        };
+        if let Some(a) = area_sample {
             if a.radiance.max_element() > 0.0 && sp.same_side(a.wi) {
                 let wi = sp.frame.to_local(a.wi);
                 let f = mat.bsdf.eval(wo, wi);
@@ -129,9 +138,15 @@ pub(super) fn li<S: Sampler>(
                 }
             }
         }
-        // One environment direction, MIS against the BSDF.
-        let u = sampler.next_2d();
-        if let Some(e) = ctx.environment.sample(u) {
+        // One environment direction, MIS against the BSDF (none from a black
+        // environment, whatever the numbers: its dimension is skipped).
+        let env_sample = if ctx.environment.is_black() {
+            sampler.skip_2d();
+            None
+        } else {
+            ctx.environment.sample(sampler.next_2d())
+        };
+        if let Some(e) = env_sample {
             if e.radiance.max_element() > 0.0 && sp.same_side(e.wi) {
                 let wi = sp.frame.to_local(e.wi);
                 let f = mat.bsdf.eval(wo, wi);
