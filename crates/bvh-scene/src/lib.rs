@@ -46,10 +46,25 @@
 //! obvhs PLOC + reinsertion, preset [`LoadOptions::preset`], layout
 //! [`BvhLayout`] (CWBVH by default; BVH2 selectable with
 //! [`Scene::load_with_layout`]). Triangles and shading records are reordered
-//! once by `primitive_indices`. Two robustness measures, both found by the
-//! brute-force tests: primitive boxes are padded by `8u·(C + D)` (grazing rays
-//! missed flat boxes), and the BVH lives in a frame scaled by an exact power of
-//! two because the CWBVH node test ignores boxes closer than 10⁻⁴ units.
+//! once by `primitive_indices`; [`Scene::source_triangle`] maps back to the
+//! file's order (the peers' triangle soup, Embree's primitive ids).
+//!
+//! Traversal of the CWBVH: obvhs' `traverse!` macro (stack, nearest-first child
+//! order, leaf encoding) over our own nodes, whose eight child boxes are
+//! decompressed once to f32 (rounded outward) so the node test is plain SIMD
+//! arithmetic on `[tmin, tmax]` of the ray — no dequantization per visit and no
+//! 10⁻⁴ entry clamp (obvhs' test has both). Triangles: the watertight test of
+//! Woop, Benthin and Wald (2013) on a coordinate-major 48-byte layout; the hit's
+//! shading data is computed once, after the traversal; [`Scene::occluded`] stops
+//! at the first blocker. Measured with callgrind (instructions in
+//! `Scene::intersect`, 65,536 rays of the peers' sets): bunny random 126.8 M →
+//! 92.0 M, bunny primary 39.3 M → 34.2 M, 1 M-triangle sphere random 180.1 M →
+//! 142.0 M; all six peers ray sets agree with Embree (`check`: 0 bad).
+//!
+//! Robustness measures found by the brute-force tests: primitive boxes are
+//! padded by `8u·(C + D)` (grazing rays missed flat boxes), and the BVH lives in a
+//! frame scaled by an exact power of two (obvhs' BVH2 traversal and the
+//! 10⁻⁴-unit window that its CWBVH test had: results stay bit-identical).
 //!
 //! # Lecture extras (schema)
 //! Material (`materials[i].extras`):

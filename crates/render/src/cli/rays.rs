@@ -32,6 +32,7 @@ pub fn run(args: &RaysArgs) -> Result<Exit, Failure> {
     }
     let pool = pool.build().context("cannot start the worker threads")?;
     let threads = pool.current_num_threads();
+    let cpu_start = process_cpu_ns();
     let start = Instant::now();
     let hits: Vec<(f32, u32)> = pool.install(|| {
         rays.par_iter()
@@ -40,6 +41,9 @@ pub fn run(args: &RaysArgs) -> Result<Exit, Failure> {
             .collect()
     });
     let seconds = start.elapsed().as_secs_f64();
+    let cpu_seconds = cpu_start
+        .zip(process_cpu_ns())
+        .map(|(a, b)| b.saturating_sub(a) as f64 * 1e-9);
 
     let mut out = Vec::with_capacity(hits.len() * 8);
     for (t, id) in &hits {
@@ -60,9 +64,25 @@ pub fn run(args: &RaysArgs) -> Result<Exit, Failure> {
             "rays_per_s": rays_per_s,
             "threads": threads,
             "hits": hits.iter().filter(|h| h.1 != MISS).count(),
+            // CPU time of all threads while tracing: on a shared machine, wall
+            // time includes waiting for a core; this does not (null off Linux).
+            "cpu_seconds": cpu_seconds,
+            "rays_per_cpu_s": cpu_seconds.filter(|c| *c > 0.0).map(|c| rays.len() as f64 / c),
         })
     );
     Ok(Exit::Success)
+}
+
+/// CPU time consumed so far by all threads of this process, in ns: the sum of
+/// the first field (time on a CPU) of `/proc/self/task/*/schedstat` (Linux).
+/// `None` where that is unavailable.
+fn process_cpu_ns() -> Option<u64> {
+    let mut total = 0u64;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let stat = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
+        total += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total)
 }
 
 /// Closest hit as (t, primitive id in the flattened glTF order), or Embree's miss.
