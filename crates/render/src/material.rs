@@ -43,6 +43,7 @@ use brdf::{BlinnNorm, BlinnPhong, Bsdf, Glossy, Lambert, Material, Mix, PhongMir
 use bvh_scene::{Hit, LobeForm, Scene};
 use glam::{Vec2, Vec3};
 
+use std::borrow::Cow;
 use std::f32::consts::FRAC_1_PI as INV_PI;
 
 /// Dielectric reflectance at normal incidence (glTF 2.0 spec, appendix B).
@@ -220,6 +221,31 @@ impl MaterialTable {
         MaterialTable { entries }
     }
 
+    /// `surface_material(scene, hit).bsdf`, borrowed from the table where it
+    /// is a constant of the material (no base-colour lookup for lecture
+    /// extras, no copy of the coefficients).
+    pub fn bsdf_at<'a>(&'a self, scene: &Scene, hit: &Hit) -> Cow<'a, PhysicalBsdf> {
+        match self.entries.get(hit.material as usize) {
+            Some(MaterialEntry::Lecture(m)) => Cow::Borrowed(&m.bsdf),
+            Some(MaterialEntry::Pbr {
+                base: b,
+                metallic_roughness,
+                material,
+            }) => {
+                let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
+                let mr = scene.metallic_roughness(hit);
+                if same_bits(&base.to_array(), &b.to_array())
+                    && same_bits(&mr.to_array(), &metallic_roughness.to_array())
+                {
+                    Cow::Borrowed(&material.bsdf)
+                } else {
+                    Cow::Owned(from_pbr(base, mr.x, mr.y).bsdf)
+                }
+            }
+            None => Cow::Owned(surface_material(scene, hit).bsdf),
+        }
+    }
+
     /// [`surface_material`] at `hit`.
     pub fn at(&self, scene: &Scene, hit: &Hit) -> SurfaceMaterial {
         let Some(entry) = self.entries.get(hit.material as usize) else {
@@ -374,6 +400,12 @@ mod tests {
                     };
                     let a = table.at(&scene, &hit);
                     let b = surface_material(&scene, &hit);
+                    let bsdf = table.bsdf_at(&scene, &hit);
+                    assert_eq!(
+                        format!("{:?}", *bsdf),
+                        format!("{:?}", b.bsdf),
+                        "{name} ray {k}"
+                    );
                     // Debug prints every f32 exactly (and -0 apart from 0).
                     assert_eq!(
                         format!("{a:?}"),

@@ -18,7 +18,7 @@ use glam::{Vec3, Vec3A};
 
 use crate::environment::Environment;
 use crate::lights::LightSet;
-use crate::material::{MaterialTable, SurfaceMaterial};
+use crate::material::MaterialTable;
 use crate::sampler::SkipSampler;
 use crate::settings::{IntegratorKind, Strategy};
 
@@ -51,11 +51,11 @@ impl SampleResult {
     }
 }
 
-pub(crate) fn first_hit_aovs(radiance: Vec3, hit: &Hit, mat: &SurfaceMaterial) -> SampleResult {
+pub(crate) fn first_hit_aovs(radiance: Vec3, hit: &Hit, albedo: Vec3) -> SampleResult {
     SampleResult {
         radiance,
         alpha: 1.0,
-        albedo: mat.bsdf.albedo(),
+        albedo,
         normal: hit.shading_normal,
         depth: Some(hit.t),
     }

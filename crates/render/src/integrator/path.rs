@@ -63,9 +63,9 @@ pub(super) fn li<S: SkipSampler>(
             }
             break;
         };
-        let mat = ctx.materials.at(ctx.scene, &hit);
+        let bsdf = ctx.materials.bsdf_at(ctx.scene, &hit);
         if first.is_none() {
-            first = Some(first_hit_aovs(Vec3::ZERO, &hit, &mat));
+            first = Some(first_hit_aovs(Vec3::ZERO, &hit, bsdf.albedo()));
         }
         // Emission found by the camera ray or by BSDF sampling.
         let le = ctx.scene.emission(&hit);
@@ -79,7 +79,7 @@ pub(super) fn li<S: SkipSampler>(
             l += beta * le * w;
         }
         // Segments so far: bounce + 1. Anything more makes segment bounce + 2.
-        if !depth.allows(bounce + 2) || mat.bsdf.is_black() {
+        if !depth.allows(bounce + 2) || bsdf.is_black() {
             break;
         }
         let sp = ShadingPoint::new(&hit, dir);
@@ -94,7 +94,7 @@ pub(super) fn li<S: SkipSampler>(
                 continue;
             }
             let wi = sp.frame.to_local(ps.wi);
-            let f = mat.bsdf.eval(wo, wi);
+            let f = bsdf.eval(wo, wi);
             if f.max_element() <= 0.0 {
                 continue;
             }
@@ -127,12 +127,12 @@ pub(super) fn li<S: SkipSampler>(
         if let Some(a) = area_sample {
             if a.radiance.max_element() > 0.0 && sp.same_side(a.wi) {
                 let wi = sp.frame.to_local(a.wi);
-                let f = mat.bsdf.eval(wo, wi);
+                let f = bsdf.eval(wo, wi);
                 if f.max_element() > 0.0 {
                     counters.rays += 1;
                     let o = offset_origin(sp.p, sp.ng, a.wi);
                     if let Some(le) = visible_emission(ctx, o, &a) {
-                        let w = power_heuristic(a.pdf, mat.bsdf.pdf(wo, wi));
+                        let w = power_heuristic(a.pdf, bsdf.pdf(wo, wi));
                         l += beta * f * le * (wi.z * w / a.pdf);
                     }
                 }
@@ -149,12 +149,12 @@ pub(super) fn li<S: SkipSampler>(
         if let Some(e) = env_sample {
             if e.radiance.max_element() > 0.0 && sp.same_side(e.wi) {
                 let wi = sp.frame.to_local(e.wi);
-                let f = mat.bsdf.eval(wo, wi);
+                let f = bsdf.eval(wo, wi);
                 if f.max_element() > 0.0 {
                     counters.rays += 1;
                     let o = offset_origin(sp.p, sp.ng, e.wi);
                     if !ctx.scene.occluded(o, e.wi, f32::INFINITY) {
-                        let w = power_heuristic(e.pdf, mat.bsdf.pdf(wo, wi));
+                        let w = power_heuristic(e.pdf, bsdf.pdf(wo, wi));
                         l += beta * f * e.radiance * (wi.z * w / e.pdf);
                     }
                 }
@@ -164,7 +164,7 @@ pub(super) fn li<S: SkipSampler>(
         // BSDF sampling of the next direction.
         let uc = sampler.next_1d();
         let u = sampler.next_2d();
-        let Some(s) = mat.bsdf.sample(wo, uc, u) else {
+        let Some(s) = bsdf.sample(wo, uc, u) else {
             break;
         };
         let wi = sp.frame.to_world(s.wi);
