@@ -208,7 +208,10 @@ fn lights_cameras_texture_transform_and_srgb() {
     );
     b.node(json!({"mesh": 0}));
     b.node(json!({"extensions": {"KHR_lights_punctual": {"light": 0}}, "translation": [0.0, 0.0, 3.0]}));
-    b.node(json!({"extensions": {"KHR_lights_punctual": {"light": 1}}, "rotation": [-0.7071068, 0.0, 0.0, 0.7071068]}));
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    b.node(
+        json!({"extensions": {"KHR_lights_punctual": {"light": 1}}, "rotation": [-h, 0.0, 0.0, h]}),
+    );
     b.node(json!({"extensions": {"KHR_lights_punctual": {"light": 2}}}));
     b.node(json!({"camera": 0, "translation": [0.0, 0.0, 5.0], "name": "persp"}));
     b.node(json!({"camera": 1, "translation": [0.0, 0.0, 6.0]}));
