@@ -68,10 +68,13 @@ impl ShearedRay {
         let kx = (kz + 1) % 3;
         let ky = (kx + 1) % 3;
         let (d, o) = (d.to_array(), ray.origin.to_array());
+        // One division: S = (dx, dy, 1)·(1/dz). (Rounded differently from dx/dz,
+        // but the same for every triangle of the ray, which is what watertightness needs.)
+        let inv_dz = 1.0 / d[kz];
         ShearedRay {
             k: [kx, ky, kz],
             o: [o[kx], o[ky], o[kz]],
-            s: [d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]],
+            s: [d[kx] * inv_dz, d[ky] * inv_dz, inv_dz],
             tmin: ray.tmin,
         }
     }
