@@ -613,6 +613,15 @@ fn render_tile_with<S: SkipSampler>(
     })
 }
 
+/// Elapsed-time helper for callers that print rates.
+pub fn rate(count: u64, seconds: f64) -> f64 {
+    if seconds > 0.0 {
+        count as f64 / seconds
+    } else {
+        0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -669,14 +678,5 @@ mod tests {
         none.add(&sample(Vec3::NAN));
         let p = none.finish();
         assert_eq!((p.rgb, p.n, p.variance), (Vec3::ZERO, 0, Vec3::ZERO));
-    }
-}
-
-/// Elapsed-time helper for callers that print rates.
-pub fn rate(count: u64, seconds: f64) -> f64 {
-    if seconds > 0.0 {
-        count as f64 / seconds
-    } else {
-        0.0
     }
 }

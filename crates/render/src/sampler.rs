@@ -318,7 +318,7 @@ mod tests {
                     };
                     for d in 0..dims {
                         let r = splitmix(&mut st);
-                        if r % 7 == 0 {
+                        if r.is_multiple_of(7) {
                             // Skipping keeps every later dimension's value.
                             if r & 8 == 0 {
                                 fast.skip_1d();

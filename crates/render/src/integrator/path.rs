@@ -124,17 +124,18 @@ pub(super) fn li<S: SkipSampler>(
             sampler.skip_2d();
             None
         };
-        if let Some(a) = area_sample {
-            if a.radiance.max_element() > 0.0 && sp.same_side(a.wi) {
-                let wi = sp.frame.to_local(a.wi);
-                let f = bsdf.eval(wo, wi);
-                if f.max_element() > 0.0 {
-                    counters.rays += 1;
-                    let o = offset_origin(sp.p, sp.ng, a.wi);
-                    if let Some(le) = visible_emission(ctx, o, &a) {
-                        let w = power_heuristic(a.pdf, bsdf.pdf(wo, wi));
-                        l += beta * f * le * (wi.z * w / a.pdf);
-                    }
+        if let Some(a) = area_sample
+            && a.radiance.max_element() > 0.0
+            && sp.same_side(a.wi)
+        {
+            let wi = sp.frame.to_local(a.wi);
+            let f = bsdf.eval(wo, wi);
+            if f.max_element() > 0.0 {
+                counters.rays += 1;
+                let o = offset_origin(sp.p, sp.ng, a.wi);
+                if let Some(le) = visible_emission(ctx, o, &a) {
+                    let w = power_heuristic(a.pdf, bsdf.pdf(wo, wi));
+                    l += beta * f * le * (wi.z * w / a.pdf);
                 }
             }
         }
@@ -146,17 +147,18 @@ pub(super) fn li<S: SkipSampler>(
         } else {
             ctx.environment.sample(sampler.next_2d())
         };
-        if let Some(e) = env_sample {
-            if e.radiance.max_element() > 0.0 && sp.same_side(e.wi) {
-                let wi = sp.frame.to_local(e.wi);
-                let f = bsdf.eval(wo, wi);
-                if f.max_element() > 0.0 {
-                    counters.rays += 1;
-                    let o = offset_origin(sp.p, sp.ng, e.wi);
-                    if !ctx.scene.occluded(o, e.wi, f32::INFINITY) {
-                        let w = power_heuristic(e.pdf, bsdf.pdf(wo, wi));
-                        l += beta * f * e.radiance * (wi.z * w / e.pdf);
-                    }
+        if let Some(e) = env_sample
+            && e.radiance.max_element() > 0.0
+            && sp.same_side(e.wi)
+        {
+            let wi = sp.frame.to_local(e.wi);
+            let f = bsdf.eval(wo, wi);
+            if f.max_element() > 0.0 {
+                counters.rays += 1;
+                let o = offset_origin(sp.p, sp.ng, e.wi);
+                if !ctx.scene.occluded(o, e.wi, f32::INFINITY) {
+                    let w = power_heuristic(e.pdf, bsdf.pdf(wo, wi));
+                    l += beta * f * e.radiance * (wi.z * w / e.pdf);
                 }
             }
         }
