@@ -147,6 +147,13 @@ impl PhysicalBsdf {
     pub fn sample(&self, wo: Vec3, uc: f32, u: glam::Vec2) -> Option<brdf::BsdfSample> {
         self.material.sample(wo, uc, u)
     }
+
+    /// `false` when [`Self::sample`] ignores its lobe-selection number `uc`: a
+    /// single lobe (Lambert) has nothing to choose, so a caller may skip
+    /// drawing it (tested: the sample is the same for every `uc`).
+    pub fn uses_lobe_choice(&self) -> bool {
+        !matches!(self.material, Material::Lambert(_))
+    }
 }
 
 /// Both readings of the material at one surface point.
@@ -347,6 +354,22 @@ mod tests {
         let wo = Vec3::new(0.3, 0.1, 0.9).normalize();
         let wi = Vec3::new(-0.5, 0.2, 0.6).normalize();
         assert!((m.bsdf.eval(wo, wi) - c * INV_PI).abs().max_element() < 1e-7);
+    }
+
+    /// The premise of `uses_lobe_choice`: Lambert sampling ignores `uc`.
+    #[test]
+    fn lambert_sampling_ignores_the_lobe_choice() {
+        let m = from_pbr(Vec3::new(0.2, 0.5, 0.9), 0.0, 1.0).bsdf;
+        assert!(!m.uses_lobe_choice());
+        assert!(from_pbr(Vec3::ONE, 0.0, 0.3).bsdf.uses_lobe_choice());
+        let wo = Vec3::new(0.3, 0.1, 0.9).normalize();
+        for k in 0..64 {
+            let u = glam::Vec2::new((k as f32 + 0.5) / 64.0, ((k * 37) % 64) as f32 / 64.0);
+            let reference = format!("{:?}", m.sample(wo, 0.0, u));
+            for uc in [0.25, 0.5, 0.999_999] {
+                assert_eq!(format!("{:?}", m.sample(wo, uc, u)), reference);
+            }
+        }
     }
 
     #[test]

@@ -163,8 +163,14 @@ pub(super) fn li<S: SkipSampler>(
             }
         }
 
-        // BSDF sampling of the next direction.
-        let uc = sampler.next_1d();
+        // BSDF sampling of the next direction. A single-lobe BSDF ignores the
+        // lobe choice `uc`: its dimension is skipped (any value gives the same sample).
+        let uc = if bsdf.uses_lobe_choice() {
+            sampler.next_1d()
+        } else {
+            sampler.skip_1d();
+            0.0
+        };
         let u = sampler.next_2d();
         let Some(s) = bsdf.sample(wo, uc, u) else {
             break;
