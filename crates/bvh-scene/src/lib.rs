@@ -94,6 +94,7 @@
 //! not rename or remove items without updating every caller.
 
 mod accessor;
+mod build;
 mod bvh;
 mod error;
 mod extras;
