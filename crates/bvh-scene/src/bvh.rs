@@ -2,10 +2,12 @@
 
 use std::time::{Duration, Instant};
 
-use glam::{UVec2, Vec4};
+use std::mem::MaybeUninit;
+
+use glam::Vec4;
 use obvhs::{
     bvh2::Bvh2,
-    cwbvh::{CwBvh, Traversal, node::CwBvhNode},
+    cwbvh::{CwBvh, node::CwBvhNode},
     ray::{Ray, RayHit},
     triangle::Triangle,
 };
@@ -27,21 +29,53 @@ impl BvhLayout {
     pub const ALL: [BvhLayout; 2] = [BvhLayout::Cwbvh, BvhLayout::Bvh2];
 }
 
-/// One CWBVH node with its eight child boxes decompressed to f32, coordinate-major
-/// (`planes[g][2a]` = min, `planes[g][2a + 1]` = max along axis `a` of children
-/// `4g … 4g + 3`), so the node test is plain SIMD arithmetic: obvhs' test spends
-/// most of its time converting the 48 quantized bytes to floats (its own comment:
-/// "get_q is the most expensive part"), and clamps the entry distance to 10⁻⁴.
-/// 208 bytes against obvhs' 80: +128 B per node, ≈ 8 B per triangle.
+/// One 8-wide node: the child boxes of an obvhs CWBVH node decompressed to f32,
+/// plane-major (`planes[2a][c]` = min, `planes[2a + 1][c]` = max along axis `a`
+/// of child `c`), so the node test is plain SIMD arithmetic (obvhs' own test
+/// spends most of its time converting the 48 quantized bytes to floats, its
+/// comment says, and clamps the entry distance to 10⁻⁴), and the eight children
+/// as [`ChildRef`]s. 224 bytes against obvhs' 80; aligned for 8-wide loads.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
 pub(crate) struct WideNode {
-    planes: [[Vec4; 6]; 2],
-    /// obvhs' `child_meta` bytes (child kind, slot/offset, leaf primitive count).
-    meta: u64,
-    // The three fields below are the ones obvhs' `traverse!` macro reads.
-    child_base_idx: u32,
-    primitive_base_idx: u32,
-    imask: u8,
+    planes: [[f32; 8]; 6],
+    children: [ChildRef; 8],
+}
+
+/// A child of a [`WideNode`]: an inner node's index, or (top bit set) a leaf's
+/// first slot in bits 0–28 and its primitive count (1–3) in bits 29–30. An
+/// empty child has an inverted box and is never entered.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(transparent)]
+pub(crate) struct ChildRef(u32);
+
+impl ChildRef {
+    const LEAF: u32 = 1 << 31;
+    const FIRST_BITS: u32 = 29;
+    /// Slots a leaf reference can address.
+    pub(crate) const MAX_SLOTS: usize = 1 << Self::FIRST_BITS;
+
+    fn node(index: u32) -> Self {
+        ChildRef(index)
+    }
+
+    fn leaf(first: u32, count: u32) -> Self {
+        debug_assert!((first as usize) < Self::MAX_SLOTS && (1..=3).contains(&count));
+        ChildRef(Self::LEAF | count << Self::FIRST_BITS | first)
+    }
+
+    #[inline(always)]
+    fn is_leaf(self) -> bool {
+        self.0 & Self::LEAF != 0
+    }
+
+    /// The slots of a leaf reference.
+    #[inline(always)]
+    fn slots(self) -> std::ops::Range<usize> {
+        let first = (self.0 & ((1 << Self::FIRST_BITS) - 1)) as usize;
+        let count = ((self.0 >> Self::FIRST_BITS) & 3) as usize;
+        first..first + count
+    }
 }
 
 /// Rounds the exact (f64) plane `x` outward to f32: down for a minimum, up for a maximum.
@@ -79,145 +113,231 @@ impl WideNode {
             [&n.child_min_y, &n.child_max_y],
             [&n.child_min_z, &n.child_max_z],
         ];
-        let mut planes = [[Vec4::ZERO; 6]; 2];
-        for (g, group) in planes.iter_mut().enumerate() {
-            for a in 0..3 {
-                for side in 0..2 {
-                    let mut lanes = [0.0f32; 4];
-                    for (j, lane) in lanes.iter_mut().enumerate() {
-                        let c = 4 * g + j;
-                        *lane = if n.child_meta[c] == 0 {
-                            // Empty slot: an inverted box, never entered.
-                            if side == 0 {
-                                f32::INFINITY
-                            } else {
-                                f32::NEG_INFINITY
-                            }
+        let mut planes = [[0.0f32; 8]; 6];
+        for a in 0..3 {
+            for side in 0..2 {
+                for (c, plane) in planes[2 * a + side].iter_mut().enumerate() {
+                    *plane = if n.is_child_empty(c) {
+                        // Empty slot: an inverted box, never entered.
+                        if side == 0 {
+                            f32::INFINITY
                         } else {
-                            // p + e·q is exact in f64 (e is a power of two, q ≤ 255),
-                            // then rounded outward: the box stays conservative.
-                            let exact = p[a] as f64 + e[a] as f64 * q[a][side][c] as f64;
-                            round_out(exact, side == 1)
-                        };
-                    }
-                    group[2 * a + side] = Vec4::from_array(lanes);
+                            f32::NEG_INFINITY
+                        }
+                    } else {
+                        // p + e·q is exact in f64 (e is a power of two, q ≤ 255),
+                        // then rounded outward: the box stays conservative.
+                        let exact = p[a] as f64 + e[a] as f64 * q[a][side][c] as f64;
+                        round_out(exact, side == 1)
+                    };
                 }
             }
         }
-        WideNode {
-            planes,
-            meta: u64::from_le_bytes(n.child_meta),
-            child_base_idx: n.child_base_idx,
-            primitive_base_idx: n.primitive_base_idx,
-            imask: n.imask,
-        }
-    }
-
-    /// obvhs' `CwBvhNode::get_child_and_index_bits`: per child byte, the bits to
-    /// set in the hit mask (1 for an inner node, the unary primitive count for a
-    /// leaf) and where (traversal priority + 24, or the leaf's primitive offset).
-    #[inline(always)]
-    fn child_and_index_bits(&self, oct_inv4: u32) -> (u64, u64) {
-        let mut oct_inv8 = oct_inv4 as u64;
-        oct_inv8 |= oct_inv8 << 32;
-        let meta8 = self.meta;
-        let inner_mask = 0x1010_1010_1010_1010u64;
-        let is_inner8 = (meta8 & (meta8 << 1)) & inner_mask;
-        let inner_mask8 = (is_inner8 >> 4) * 0xff;
-        let bit_index8 = (meta8 ^ (oct_inv8 & inner_mask8)) & 0x1f1f_1f1f_1f1f_1f1f;
-        let child_bits8 = (meta8 >> 5) & 0x0707_0707_0707_0707;
-        (child_bits8, bit_index8)
-    }
-
-    /// Slab test of the eight children against `ray` on `[tmin, tmax]`; the hit
-    /// mask in obvhs' CWBVH encoding (inner children in the high byte, leaf
-    /// primitives in the low 24 bits).
-    #[inline(always)]
-    fn intersect(&self, ray: &NodeRay, tmax: f32, oct_inv4: u32) -> u32 {
-        let (tmin4, tmax4) = (Vec4::splat(ray.tmin), Vec4::splat(tmax));
-        let [nx, ny, nz] = ray.near;
-        let mut mask = 0u32;
-        for (g, p) in self.planes.iter().enumerate() {
-            // t = (plane − o)·(1/d); near/far planes chosen by the sign of d
-            // (indexing measured fewer instructions than selecting by branches).
-            let tx0 = (p[nx] - ray.o[0]) * ray.inv[0];
-            let tx1 = (p[nx ^ 1] - ray.o[0]) * ray.inv[0];
-            let ty0 = (p[ny] - ray.o[1]) * ray.inv[1];
-            let ty1 = (p[ny ^ 1] - ray.o[1]) * ray.inv[1];
-            let tz0 = (p[nz] - ray.o[2]) * ray.inv[2];
-            let tz1 = (p[nz ^ 1] - ray.o[2]) * ray.inv[2];
-            let t0 = tx0.max(ty0).max(tz0.max(tmin4));
-            let t1 = tx1.min(ty1).min(tz1.min(tmax4));
-            mask |= t0.cmple(t1).bitmask() << (4 * g);
-        }
-        if mask == 0 {
-            return 0;
-        }
-        let (child_bits8, bit_index8) = self.child_and_index_bits(oct_inv4);
-        let mut hit_mask = 0u32;
-        while mask != 0 {
-            let c = mask.trailing_zeros();
-            mask &= mask - 1;
-            let child_bits = ((child_bits8 >> (8 * c)) & 0xff) as u32;
-            let bit_index = ((bit_index8 >> (8 * c)) & 0xff) as u32;
-            hit_mask |= child_bits << bit_index;
-        }
-        hit_mask
+        let children = std::array::from_fn(|c| {
+            if n.is_child_empty(c) {
+                ChildRef::default()
+            } else if n.is_leaf(c) {
+                let (first, count) = n.child_primitives(c);
+                ChildRef::leaf(first, count)
+            } else {
+                ChildRef::node(n.child_node_index(c))
+            }
+        });
+        WideNode { planes, children }
     }
 }
 
 /// Per-ray constants of the node test.
+#[derive(Clone, Copy)]
 pub(crate) struct NodeRay {
-    o: [Vec4; 3],
-    inv: [Vec4; 3],
+    inv: [f32; 3],
+    /// o·(1/d) per axis.
+    o_inv: [f32; 3],
     /// Index (in a node's `planes`) of the near plane per axis: 2a, or 2a + 1 when d_a < 0.
     near: [usize; 3],
     tmin: f32,
 }
 
 impl NodeRay {
-    pub(crate) fn new(ray: &Ray) -> Self {
+    fn new(ray: &Ray) -> Self {
         let (o, inv) = (ray.origin.to_array(), ray.inv_direction.to_array());
         let d = ray.direction.to_array();
         NodeRay {
-            o: o.map(Vec4::splat),
-            inv: inv.map(Vec4::splat),
+            inv,
+            o_inv: [o[0] * inv[0], o[1] * inv[1], o[2] * inv[2]],
             near: [0, 1, 2].map(|a| 2 * a + usize::from(d[a] < 0.0)),
             tmin: ray.tmin,
         }
     }
 }
 
-/// Fresh traversal state at the root (obvhs' `CwBvh::new_traversal`, whose
-/// octant helper is private): children are visited nearest-first for the ray's
-/// octant through `oct_inv4`.
-#[inline(always)]
-fn traversal(ray: &Ray) -> Traversal {
-    let d = ray.direction;
-    let oct_inv4 = (if d.x < 0.0 { 0 } else { 0x0404_0404 })
-        | (if d.y < 0.0 { 0 } else { 0x0202_0202 })
-        | (if d.z < 0.0 { 0 } else { 0x0101_0101 });
-    Traversal {
-        stack: Default::default(),
-        current_group: UVec2::new(0, 0x8000_0000),
-        primitive_group: UVec2::ZERO,
-        oct_inv4,
-        traversal_direction: d,
-        primitive_id: 0,
-        hitmask: 0,
+/// The slab test of a node's eight children against a ray on `[tmin, tmax]`
+/// (Williams et al. 2005, "An efficient and robust ray–box intersection
+/// algorithm": t = plane·(1/d) − o·(1/d), near and far planes chosen by the sign
+/// of d, here by indexing): the mask of children hit (bit c for child c) and
+/// their entry distances. Every implementation performs the same IEEE
+/// operations in the same order (no FMA), so all give bit-identical results and
+/// the image does not depend on the CPU's vector width.
+trait NodeTest {
+    fn test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]);
+}
+
+/// Two 4-wide halves with glam's `Vec4` (SSE2 on x86-64, NEON on aarch64).
+struct Portable;
+
+impl NodeTest for Portable {
+    #[inline(always)]
+    fn test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]) {
+        let (tmin4, tmax4) = (Vec4::splat(ray.tmin), Vec4::splat(tmax));
+        let [nx, ny, nz] = ray.near;
+        let inv = ray.inv.map(Vec4::splat);
+        let o_inv = ray.o_inv.map(Vec4::splat);
+        let p = &node.planes;
+        let mut mask = 0u32;
+        let mut near = [0.0f32; 8];
+        for g in 0..2 {
+            let lanes = |plane: &[f32; 8]| Vec4::from_slice(&plane[4 * g..4 * g + 4]);
+            let tx0 = lanes(&p[nx]) * inv[0] - o_inv[0];
+            let tx1 = lanes(&p[nx ^ 1]) * inv[0] - o_inv[0];
+            let ty0 = lanes(&p[ny]) * inv[1] - o_inv[1];
+            let ty1 = lanes(&p[ny ^ 1]) * inv[1] - o_inv[1];
+            let tz0 = lanes(&p[nz]) * inv[2] - o_inv[2];
+            let tz1 = lanes(&p[nz ^ 1]) * inv[2] - o_inv[2];
+            let t0 = tx0.max(ty0).max(tz0.max(tmin4));
+            let t1 = tx1.min(ty1).min(tz1.min(tmax4));
+            mask |= t0.cmple(t1).bitmask() << (4 * g);
+            t0.write_to_slice(&mut near[4 * g..4 * g + 4]);
+        }
+        (mask, near)
     }
 }
 
-/// The CWBVH of obvhs with decompressed nodes, traversed by obvhs' `traverse!`
-/// macro (its stack, child ordering and leaf encoding) and our node test.
+/// One 8-wide AVX pass, chosen at run time when the CPU has AVX (the binary
+/// stays portable).
+#[cfg(target_arch = "x86_64")]
+struct Avx;
+
+#[cfg(target_arch = "x86_64")]
+impl NodeTest for Avx {
+    #[inline(always)]
+    fn test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]) {
+        // SAFETY: `Avx` is only used by `traverse_avx`, which is only called
+        // after `is_x86_feature_detected!("avx")` (see `Isa::detect`).
+        unsafe { avx_node_test(node, ray, tmax) }
+    }
+}
+
+/// [`NodeTest`] in AVX registers.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn avx_node_test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]) {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX is available (the caller's contract); the loads read the
+    // 32-byte-aligned rows of `node.planes` and the store a local array.
+    unsafe {
+        let [nx, ny, nz] = ray.near;
+        let p = &node.planes;
+        let load = |i: usize| _mm256_load_ps(p[i].as_ptr());
+        let inv = ray.inv.map(|x| _mm256_set1_ps(x));
+        let o_inv = ray.o_inv.map(|x| _mm256_set1_ps(x));
+        let slab = |i: usize, a: usize| _mm256_sub_ps(_mm256_mul_ps(load(i), inv[a]), o_inv[a]);
+        let (tx0, tx1) = (slab(nx, 0), slab(nx ^ 1, 0));
+        let (ty0, ty1) = (slab(ny, 1), slab(ny ^ 1, 1));
+        let (tz0, tz1) = (slab(nz, 2), slab(nz ^ 1, 2));
+        // The same operand order as `Portable` (glam's max/min are maxps/minps
+        // with the same argument order), so NaN and ±0 resolve identically.
+        let t0 = _mm256_max_ps(
+            _mm256_max_ps(tx0, ty0),
+            _mm256_max_ps(tz0, _mm256_set1_ps(ray.tmin)),
+        );
+        let t1 = _mm256_min_ps(
+            _mm256_min_ps(tx1, ty1),
+            _mm256_min_ps(tz1, _mm256_set1_ps(tmax)),
+        );
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
+        let mut near = [0.0f32; 8];
+        _mm256_storeu_ps(near.as_mut_ptr(), t0);
+        (mask, near)
+    }
+}
+
+/// The node-test implementation a BVH traverses with, detected once at build.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Isa {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx,
+}
+
+impl Isa {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            return Isa::Avx;
+        }
+        Isa::Portable
+    }
+}
+
+/// A traversal stack entry: a child and its entry distance.
+#[derive(Clone, Copy)]
+struct Entry {
+    child: ChildRef,
+    t: f32,
+}
+
+/// Entries of the on-stack traversal stack. Each inner node visited pushes at
+/// most 7 entries more than it pops, so a tree of depth D needs at most 7·D + 1;
+/// deeper trees (depth > 26: never seen from the builder) use a heap stack.
+const STACK: usize = 184;
+
+/// What a traversal looks for.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Query {
+    /// The closest hit: children are visited nearest-first and culled by the
+    /// closest distance so far.
+    Closest,
+    /// Any hit: the first one found ends the traversal.
+    Any,
+}
+
+/// The 8-wide BVH: obvhs' CWBVH with decompressed nodes and explicit child
+/// references, traversed with a stack of (child, entry distance), nearest child
+/// first (Wald et al. 2008, "Getting rid of packets"; Embree's single-ray
+/// traversal: Wald et al. 2014, "Embree: a kernel framework for efficient CPU
+/// ray tracing", §4).
 pub(crate) struct WideBvh {
     nodes: Vec<WideNode>,
+    /// The stack a traversal needs: 7·depth + 1.
+    stack_len: usize,
+    isa: Isa,
 }
 
 impl WideBvh {
     fn from_cwbvh(bvh: &CwBvh) -> Self {
+        let nodes: Vec<WideNode> = bvh.nodes.iter().map(WideNode::from_cwbvh).collect();
+        // Depth by a walk from the root (children have larger indices than
+        // their parents in obvhs' layout, but the walk does not rely on it).
+        let mut depth = 0usize;
+        let mut todo = vec![(0u32, 1usize)];
+        while let Some((i, d)) = todo.pop() {
+            depth = depth.max(d);
+            if let Some(n) = nodes.get(i as usize) {
+                for c in n.children {
+                    if c != ChildRef::default() && !c.is_leaf() {
+                        todo.push((c.0, d + 1));
+                    }
+                }
+            }
+        }
         WideBvh {
-            nodes: bvh.nodes.iter().map(WideNode::from_cwbvh).collect(),
+            nodes,
+            stack_len: 7 * depth + 1,
+            isa: Isa::detect(),
         }
     }
 
@@ -225,56 +345,148 @@ impl WideBvh {
     /// or ∞; returns (slot, t) of the closest below `ray.tmax`.
     #[inline(always)]
     fn closest<F: FnMut(f32, usize) -> f32>(&self, ray: &Ray, mut f: F) -> Option<(usize, f32)> {
-        if self.nodes.is_empty() {
-            return None;
-        }
-        let node_ray = NodeRay::new(ray);
-        let mut state = traversal(ray);
-        let mut tmax = ray.tmax;
-        let mut best = None;
-        let mut node: &WideNode;
-        obvhs::traverse!(
-            self,
-            node,
-            state,
-            node.intersect(&node_ray, tmax, state.oct_inv4),
-            {
-                let t = f(tmax, state.primitive_id as usize);
-                if t < tmax {
-                    tmax = t;
-                    best = Some(state.primitive_id as usize);
-                }
-            }
-        );
-        best.map(|slot| (slot, tmax))
+        self.run(Query::Closest, ray, &mut f)
     }
 
     /// Any hit: `true` as soon as `f` returns a distance below `ray.tmax`.
     #[inline(always)]
     fn any<F: FnMut(f32, usize) -> f32>(&self, ray: &Ray, mut f: F) -> bool {
+        self.run(Query::Any, ray, &mut f).is_some()
+    }
+
+    #[inline(always)]
+    fn run<F: FnMut(f32, usize) -> f32>(
+        &self,
+        query: Query,
+        ray: &Ray,
+        f: &mut F,
+    ) -> Option<(usize, f32)> {
         if self.nodes.is_empty() {
-            return false;
+            return None;
         }
+        if self.stack_len <= STACK {
+            let mut stack = [const { MaybeUninit::<Entry>::uninit() }; STACK];
+            self.dispatch(query, ray, f, &mut stack)
+        } else {
+            let mut stack = vec![MaybeUninit::<Entry>::uninit(); self.stack_len];
+            self.dispatch(query, ray, f, &mut stack)
+        }
+    }
+
+    #[inline(always)]
+    fn dispatch<F: FnMut(f32, usize) -> f32>(
+        &self,
+        query: Query,
+        ray: &Ray,
+        f: &mut F,
+        stack: &mut [MaybeUninit<Entry>],
+    ) -> Option<(usize, f32)> {
+        match self.isa {
+            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx => unsafe { self.traverse_avx(query, ray, f, stack) },
+            Isa::Portable => self.traverse::<Portable, F>(query, ray, f, stack),
+        }
+    }
+
+    /// [`WideBvh::traverse`] compiled with AVX enabled (the node test and the
+    /// caller's primitive test are inlined into it).
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn traverse_avx<F: FnMut(f32, usize) -> f32>(
+        &self,
+        query: Query,
+        ray: &Ray,
+        f: &mut F,
+        stack: &mut [MaybeUninit<Entry>],
+    ) -> Option<(usize, f32)> {
+        self.traverse::<Avx, F>(query, ray, f, stack)
+    }
+
+    /// The traversal loop over a stack of at least `self.stack_len` entries.
+    #[inline(always)]
+    fn traverse<T: NodeTest, F: FnMut(f32, usize) -> f32>(
+        &self,
+        query: Query,
+        ray: &Ray,
+        f: &mut F,
+        stack: &mut [MaybeUninit<Entry>],
+    ) -> Option<(usize, f32)> {
         let node_ray = NodeRay::new(ray);
-        let mut state = traversal(ray);
-        let tmax = ray.tmax;
-        let mut node: &WideNode;
-        let mut hit = false;
-        'outer: {
-            obvhs::traverse!(
-                self,
-                node,
-                state,
-                node.intersect(&node_ray, tmax, state.oct_inv4),
-                {
-                    if f(tmax, state.primitive_id as usize) < tmax {
-                        hit = true;
-                        break 'outer;
+        let mut tmax = ray.tmax;
+        let mut best = None;
+        let mut sp = 0usize;
+        let mut current = ChildRef::node(0);
+        loop {
+            if !current.is_leaf() {
+                let node = &self.nodes[current.0 as usize];
+                let (mask, near) = T::test(node, &node_ray, tmax);
+                if mask != 0 {
+                    if mask & (mask - 1) == 0 {
+                        // One child hit: descend without touching the stack.
+                        current = node.children[mask.trailing_zeros() as usize];
+                        continue;
+                    }
+                    let base = sp;
+                    let mut m = mask;
+                    while m != 0 {
+                        let c = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        let e = Entry {
+                            child: node.children[c],
+                            t: near[c],
+                        };
+                        stack[sp].write(e);
+                        sp += 1;
+                    }
+                    if query == Query::Closest {
+                        // Insertion sort of the new entries, farthest first, so
+                        // the nearest is popped first (2–8 entries).
+                        for i in base + 1..sp {
+                            // SAFETY: entries base..sp were written just above.
+                            let e = unsafe { stack[i].assume_init() };
+                            let mut j = i;
+                            while j > base && unsafe { stack[j - 1].assume_init_ref() }.t < e.t {
+                                stack[j] = stack[j - 1];
+                                j -= 1;
+                            }
+                            stack[j].write(e);
+                        }
+                    }
+                    sp -= 1;
+                    // SAFETY: entry sp < the old sp was written (pushes above).
+                    current = unsafe { stack[sp].assume_init() }.child;
+                    continue;
+                }
+            } else {
+                for slot in current.slots() {
+                    let t = f(tmax, slot);
+                    if t < tmax {
+                        tmax = t;
+                        best = Some((slot, t));
+                        if query == Query::Any {
+                            return best;
+                        }
                     }
                 }
-            );
+            }
+            // Pop the nearest entry not beyond the closest hit so far.
+            loop {
+                if sp == 0 {
+                    return best;
+                }
+                sp -= 1;
+                // SAFETY: every entry below sp was written by a push and not popped.
+                let e = unsafe { stack[sp].assume_init() };
+                if e.t <= tmax {
+                    current = e.child;
+                    break;
+                }
+            }
         }
-        hit
     }
 }
 
@@ -293,11 +505,13 @@ impl Accel {
     ) -> (Accel, Vec<u32>, Duration) {
         let start = Instant::now();
         let (accel, indices) = match layout {
-            BvhLayout::Cwbvh => {
+            // Leaf references address 2²⁹ slots: beyond that (≥ 27 GB of
+            // triangles and shading data), the binary layout.
+            BvhLayout::Cwbvh if triangles.len() < ChildRef::MAX_SLOTS / 2 => {
                 let cw = build::cwbvh(triangles, preset);
                 (Accel::Wide(WideBvh::from_cwbvh(&cw)), cw.primitive_indices)
             }
-            BvhLayout::Bvh2 => {
+            BvhLayout::Cwbvh | BvhLayout::Bvh2 => {
                 let mut bvh2 = build::bvh2(triangles, preset);
                 // Traversal passes slots (indices into primitive_indices): the
                 // caller lays its primitives out in this order, the mapping goes.
@@ -347,5 +561,144 @@ impl Accel {
             Accel::Wide(b) => b.any(ray, f),
             Accel::Bin(b) => !b.ray_traverse_miss(*ray, |r, slot| f(r.tmax, slot)),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::{Vec3A, vec3a};
+
+    use super::*;
+    use crate::triangle::{ShearedRay, SoaTriangle};
+
+    /// xorshift64*: a fixed-seed stream of uniform floats in [0, 1).
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> f32 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            ((self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 40) as f32) / (1u64 << 24) as f32
+        }
+
+        fn point(&mut self) -> Vec3A {
+            vec3a(self.next(), self.next(), self.next()) * 2.0 - 1.0
+        }
+    }
+
+    /// A random soup plus a grid of quads (shared edges and vertices, where the
+    /// order of equal-distance candidates matters).
+    fn triangles() -> Vec<Triangle> {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut tris = Vec::new();
+        for _ in 0..3000 {
+            let c = rng.point();
+            let (a, b) = (rng.point() * 0.1, rng.point() * 0.1);
+            tris.push(Triangle {
+                v0: c,
+                v1: c + a,
+                v2: c + b,
+            });
+        }
+        let n = 24;
+        for i in 0..n {
+            for j in 0..n {
+                let p = |i: usize, j: usize| {
+                    vec3a(
+                        i as f32 / n as f32 * 2.0 - 1.0,
+                        j as f32 / n as f32 * 2.0 - 1.0,
+                        0.3,
+                    )
+                };
+                tris.push(Triangle {
+                    v0: p(i, j),
+                    v1: p(i + 1, j),
+                    v2: p(i + 1, j + 1),
+                });
+                tris.push(Triangle {
+                    v0: p(i, j),
+                    v1: p(i + 1, j + 1),
+                    v2: p(i, j + 1),
+                });
+            }
+        }
+        tris
+    }
+
+    /// Every node-test implementation gives bit-identical closest hits and
+    /// any-hit answers (the image must not depend on the CPU's vector width),
+    /// and the wide traversal agrees with a scan of all slots.
+    #[test]
+    fn node_tests_agree_bit_for_bit() {
+        let tris = triangles();
+        let (Accel::Wide(mut bvh), indices, _) =
+            Accel::build(&tris, BuildPreset::Medium, BvhLayout::Cwbvh)
+        else {
+            panic!("the CWBVH layout builds a wide BVH");
+        };
+        let slots: Vec<SoaTriangle> = indices
+            .iter()
+            .map(|&i| {
+                let t = &tris[i as usize];
+                SoaTriangle::new([t.v0, t.v1, t.v2])
+            })
+            .collect();
+        let mut isas = vec![Isa::Portable];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            isas.push(Isa::Avx);
+        }
+        let mut rng = Rng(7);
+        let (mut hits, mut tested) = (0, 0);
+        for k in 0..20_000 {
+            let o = rng.point() * 1.5;
+            // Every 4th ray through a grid vertex or edge: ties between the
+            // triangles of the grid.
+            let target = if k % 4 == 0 {
+                let g = |x: f32| (x * 12.0).round() / 12.0;
+                vec3a(g(rng.next() * 2.0 - 1.0), rng.next() * 2.0 - 1.0, 0.3)
+            } else {
+                rng.point()
+            };
+            let Some(d) = (target - o).try_normalize() else {
+                continue;
+            };
+            let ray = Ray::new(o, d, 0.0, if k % 3 == 0 { 0.7 } else { f32::INFINITY });
+            let sheared = ShearedRay::new(&ray);
+            let test = |tmax: f32, slot: usize| sheared.intersect(&slots[slot], tmax);
+            // The oracle: the smallest t over all slots.
+            let scan = (0..slots.len())
+                .map(|s| test(ray.tmax, s))
+                .fold(f32::INFINITY, f32::min);
+            let mut results = Vec::new();
+            for &isa in &isas {
+                bvh.isa = isa;
+                let closest = bvh.closest(&ray, test);
+                let any = bvh.any(&ray, test);
+                assert_eq!(
+                    closest.map(|(_, t)| t.to_bits()),
+                    (scan < f32::INFINITY).then_some(scan.to_bits()),
+                    "ray {k}: {isa:?} closest t differs from the scan"
+                );
+                assert_eq!(
+                    any,
+                    closest.is_some(),
+                    "ray {k}: {isa:?} any-hit differs from closest-hit"
+                );
+                results.push((closest.map(|(s, t)| (s, t.to_bits())), any));
+            }
+            assert!(
+                results.windows(2).all(|w| w[0] == w[1]),
+                "ray {k}: {results:?} differ between {isas:?}"
+            );
+            hits += usize::from(results[0].1);
+            tested += 1;
+        }
+        // The test means something only if both outcomes occur often.
+        assert!(
+            hits > tested / 10 && hits < tested * 9 / 10,
+            "{hits} hits of {tested}"
+        );
     }
 }

@@ -111,8 +111,8 @@ pub use scene::{DEFAULT_CAMERA_YFOV, Scene, default_camera, default_light, offse
 pub use texture::srgb_to_linear;
 pub use types::{
     AlphaMode, AreaLight, BuildPreset, Camera, CameraSelector, Hit, LectureParams, Light,
-    LoadOptions, LobeForm, Material, Projection, SceneLecture, SceneStats, Texture, TextureRef,
-    WrapMode,
+    LoadOptions, LobeForm, Material, PrimitiveHit, Projection, SceneLecture, SceneStats, Texture,
+    TextureRef, WrapMode,
 };
 
 /// The ray type of the BVH (origin, direction, inverse direction, `tmin`, `tmax`).

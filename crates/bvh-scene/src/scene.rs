@@ -11,7 +11,7 @@ use crate::load::{self, Geometry, TriRecord};
 use crate::triangle::{ShearedRay, SoaTriangle};
 use crate::{
     Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
-    Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
+    PrimitiveHit, Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
 };
 
 /// Vertical field of view of the default camera: 40°.
@@ -355,6 +355,22 @@ impl Scene {
             .accel
             .closest(&r, |tmax, slot| self.test(&sheared, tmax, slot))?;
         Some(self.make_hit(&r, &sheared, slot, t))
+    }
+
+    /// [`Scene::intersect`] without the shading data (normals, uv, material):
+    /// the same closest hit, for ray-query benchmarks and users that shade
+    /// themselves.
+    pub fn intersect_primitive(&self, ray: &Ray) -> Option<PrimitiveHit> {
+        let r = self.to_bvh(ray);
+        let sheared = ShearedRay::new(&r);
+        let (slot, t) = self
+            .accel
+            .closest(&r, |tmax, slot| self.test(&sheared, tmax, slot))?;
+        Some(PrimitiveHit {
+            t: t / self.scale,
+            barycentrics: sheared.barycentrics(&self.slots[slot]),
+            primitive: self.tri_of_slot(slot) as u32,
+        })
     }
 
     /// `true` when anything blocks the segment from `origin` along unit `direction`

@@ -60,6 +60,18 @@ pub struct Hit {
     pub primitive: u32,
 }
 
+/// A closest hit without shading data: what a ray query returns (Embree's
+/// `rtcIntersect1` fills the same: distance, barycentrics, primitive id).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PrimitiveHit {
+    /// Ray parameter of the hit.
+    pub t: f32,
+    /// Barycentrics `(b1, b2)` of vertices 1 and 2; `b0 = 1 − b1 − b2`.
+    pub barycentrics: Vec2,
+    /// Index of the triangle in the scene's (BVH-ordered) triangle list.
+    pub primitive: u32,
+}
+
 /// glTF `alphaMode`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum AlphaMode {

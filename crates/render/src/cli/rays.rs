@@ -87,7 +87,7 @@ fn process_cpu_ns() -> Option<u64> {
 
 /// Closest hit as (t, primitive id in the flattened glTF order), or Embree's miss.
 fn trace(scene: &Scene, ray: &Ray) -> (f32, u32) {
-    match scene.intersect(ray) {
+    match scene.intersect_primitive(ray) {
         Some(hit) => (hit.t, source_primitive(scene, hit.primitive)),
         None => (f32::INFINITY, MISS),
     }
