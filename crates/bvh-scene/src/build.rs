@@ -2,17 +2,20 @@
 //! preset asks for them) and reinsertion optimizer, then the CWBVH or collapsed
 //! BVH2 layout. The builders are the ones of obvhs' `build_cwbvh_from_tris` /
 //! `build_bvh2_from_tris`, minus their debug-build validation passes (which cost
-//! more than the build itself on 10⁶ triangles), with padded primitive boxes.
+//! more than the build itself on 10⁶ triangles), with padded primitive boxes, and
+//! with our own BVH2 → CWBVH conversion ([`convert`]: same output as obvhs',
+//! less memory, parallel).
 
 use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
     bvh2::{Bvh2, leaf_collapser::collapse, reinsertion::ReinsertionOptimizer},
-    cwbvh::{CwBvh, bvh2_to_cwbvh::bvh2_to_cwbvh},
+    cwbvh::CwBvh,
     ploc::PlocBuilder,
     splits::split_aabbs_preset,
     triangle::Triangle,
 };
+use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::BuildPreset;
 
@@ -36,37 +39,34 @@ pub(crate) fn params(preset: BuildPreset) -> BvhBuildParams {
 /// diagonal. Padding boxes by twice that, `8u·(C + D)`, puts the true hit point
 /// strictly inside every slab by more than the rounding error. Scale-aware: it
 /// grows with the coordinates, as the error does.
-fn box_padding(triangles: &[Triangle]) -> f32 {
-    let mut bounds = Aabb::empty();
-    for t in triangles {
-        bounds = bounds.union(&t.aabb());
-    }
+fn box_padding(aabbs: &[Aabb]) -> f32 {
+    let bounds = aabbs
+        .par_iter()
+        .copied()
+        .reduce(Aabb::empty, |a, b| a.union(&b));
     let c = bounds.min.abs().max(bounds.max.abs()).max_element();
     let d = bounds.diagonal().length();
     let u = f32::EPSILON / 2.0;
     8.0 * u * (c + d)
 }
 
-fn padded(aabb: &Aabb, pad: f32) -> Aabb {
-    Aabb::new(aabb.min - pad, aabb.max + pad)
+fn pad_all(aabbs: &mut [Aabb], pad: f32) {
+    for aabb in aabbs {
+        *aabb = Aabb::new(aabb.min - pad, aabb.max + pad);
+    }
 }
 
 /// PLOC + reinsertion: the binary tree both layouts start from.
 fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
-    let pad = box_padding(triangles);
+    let mut aabbs: Vec<Aabb> = triangles.par_iter().map(Triangle::aabb).collect();
+    let pad = box_padding(&aabbs);
     let mut bvh2 = if config.pre_split {
-        let mut largest_half_area = 0.0f32;
-        let mut avg_area = 0.0f32;
-        let mut aabbs: Vec<Aabb> = triangles
-            .iter()
-            .map(|tri| {
-                let aabb = tri.aabb();
-                let half_area = aabb.half_area();
-                largest_half_area = half_area.max(largest_half_area);
-                avg_area += half_area;
-                aabb
-            })
-            .collect();
+        let (mut largest_half_area, mut avg_area) = (0.0f32, 0.0f32);
+        for aabb in &aabbs {
+            let half_area = aabb.half_area();
+            largest_half_area = half_area.max(largest_half_area);
+            avg_area += half_area;
+        }
         let mut indices: Vec<u32> = (0..triangles.len() as u32).collect();
         avg_area /= triangles.len().max(1) as f32;
         split_aabbs_preset(
@@ -76,9 +76,7 @@ fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
             avg_area,
             largest_half_area,
         );
-        for aabb in &mut aabbs {
-            *aabb = padded(aabb, pad);
-        }
+        pad_all(&mut aabbs, pad);
         PlocBuilder::with_capacity(aabbs.len()).build(
             config.ploc_search_distance,
             &aabbs,
@@ -87,7 +85,7 @@ fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
             config.search_depth_threshold,
         )
     } else {
-        let aabbs: Vec<Aabb> = triangles.iter().map(|t| padded(&t.aabb(), pad)).collect();
+        pad_all(&mut aabbs, pad);
         PlocBuilder::with_capacity(triangles.len()).build(
             config.ploc_search_distance,
             &aabbs,
@@ -106,7 +104,7 @@ fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
 pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> CwBvh {
     let config = params(preset);
     let bvh2 = ploc_bvh2(triangles, &config);
-    bvh2_to_cwbvh(&bvh2, config.max_prims_per_leaf.clamp(1, 3), true, false)
+    convert::bvh2_to_cwbvh(&bvh2, config.max_prims_per_leaf.clamp(1, 3))
 }
 
 /// The binary BVH of `triangles` with leaves collapsed by SAH.
@@ -126,4 +124,420 @@ pub(crate) fn bvh2(triangles: &[Triangle], preset: BuildPreset) -> Bvh2 {
     );
     bvh2.nodes.shrink_to_fit();
     bvh2
+}
+
+/// BVH2 → CWBVH conversion: the dynamic program and the child ordering of
+/// Ylitie et al. 2017 (§4.1, "Wide BVH construction"; cost model and greedy
+/// octant assignment as in obvhs' `Bvh2Converter`, after J. van Bergen's
+/// GPU-Raytracer), producing the same nodes, bit for bit, as obvhs'
+/// `bvh2_to_cwbvh` (the test `matches_obvhs_converter` checks it). Differences:
+/// the per-node cost table lives on the stack of the bottom-up recursion and only
+/// the 7 decisions (kind + split, one byte each) are kept per BVH2 node (8 bytes
+/// instead of obvhs' 56: 16 MB instead of 117 MB of fresh pages for 10⁶
+/// triangles); the bottom-up pass and the top levels of the top-down emission run
+/// in parallel (rayon), each subtree emitted into its own arrays and spliced.
+mod convert {
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    use glam::{UVec3, Vec3A, vec3a};
+    use obvhs::{
+        bvh2::{Bvh2, node::Bvh2Node},
+        cwbvh::{CwBvh, node::CwBvhNode},
+    };
+    use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
+
+    /// Cost of a primitive relative to a node, as in obvhs.
+    const PRIM_COST: f32 = 0.3;
+    /// 1/255: 8-bit child box quantization.
+    const DENOM: f32 = 1.0 / 255.0;
+    const LEAF: u8 = 0;
+    const INTERNAL: u8 = 1;
+    const DISTRIBUTE: u8 = 2;
+    /// "No split found" (obvhs' `INVALID`), stored in 3 bits.
+    const NONE: u8 = 7;
+    /// Recursion depths below which the two passes fork (2¹⁰ tasks bottom-up, up to
+    /// 8² subtrees top-down): enough for work stealing on any core count here,
+    /// few enough that the fork/splice overhead stays negligible.
+    const PAR_DEPTH_COST: u32 = 10;
+    const PAR_DEPTH_EMIT: u32 = 2;
+
+    fn pack(kind: u8, left: u8, right: u8) -> u8 {
+        kind | (left.min(NONE) << 2) | (right.min(NONE) << 5)
+    }
+    fn kind(d: u8) -> u8 {
+        d & 3
+    }
+    fn left(d: u8) -> usize {
+        ((d >> 2) & 7) as usize
+    }
+    fn right(d: u8) -> usize {
+        (d >> 5) as usize
+    }
+
+    struct Converter<'a> {
+        nodes: &'a [Bvh2Node],
+        primitive_indices: &'a [u32],
+        /// 7 decisions per BVH2 node, one byte each. Atomics only so that the
+        /// parallel recursion can write disjoint entries safely (relaxed: the
+        /// fork/join orders them).
+        decisions: Vec<AtomicU64>,
+        max_prims: u32,
+        directions: [Vec3A; 8],
+    }
+
+    #[derive(Default)]
+    struct Out {
+        nodes: Vec<CwBvhNode>,
+        prims: Vec<u32>,
+    }
+
+    pub(super) fn bvh2_to_cwbvh(bvh2: &Bvh2, max_prims_per_leaf: u32) -> CwBvh {
+        if bvh2.nodes.is_empty() {
+            return CwBvh::default();
+        }
+        let mut directions = [Vec3A::ZERO; 8];
+        for (s, d) in directions.iter_mut().enumerate() {
+            *d = vec3a(
+                if s & 0b100 != 0 { -1.0 } else { 1.0 },
+                if s & 0b010 != 0 { -1.0 } else { 1.0 },
+                if s & 0b001 != 0 { -1.0 } else { 1.0 },
+            );
+        }
+        let conv = Converter {
+            nodes: &bvh2.nodes,
+            primitive_indices: &bvh2.primitive_indices,
+            decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
+            max_prims: max_prims_per_leaf,
+            directions,
+        };
+        conv.cost(0, 0);
+        let out = conv.subtree(0, 0);
+        CwBvh {
+            nodes: out.nodes,
+            primitive_indices: out.prims,
+            total_aabb: *bvh2.nodes[0].aabb(),
+            exact_node_aabbs: None,
+            uses_spatial_splits: bvh2.uses_spatial_splits,
+        }
+    }
+
+    impl Converter<'_> {
+        fn decision(&self, node: usize, i: usize) -> u8 {
+            (self.decisions[node].load(Ordering::Relaxed) >> (8 * i)) as u8
+        }
+
+        /// Bottom-up pass: the cost of the subtree at `id` as the root of a wide
+        /// node split into 1…7 slots (index i = i + 1 slots), and its primitive count.
+        fn cost(&self, id: usize, depth: u32) -> ([f32; 7], u32) {
+            let node = &self.nodes[id];
+            let half_area = node.aabb().half_area();
+            if node.is_leaf() {
+                // All seven decisions LEAF (= 0): the stored zero already says so.
+                self.decisions[id].store(0, Ordering::Relaxed);
+                return (
+                    [half_area * node.prim_count as f32 * PRIM_COST; 7],
+                    node.prim_count,
+                );
+            }
+            let l = node.first_index as usize;
+            let ((lc, ln), (rc, rn)) = if depth < PAR_DEPTH_COST {
+                rayon::join(|| self.cost(l, depth + 1), || self.cost(l + 1, depth + 1))
+            } else {
+                (self.cost(l, depth + 1), self.cost(l + 1, depth + 1))
+            };
+            let n = ln + rn;
+            let mut costs = [0.0f32; 7];
+            let mut decisions = [0u8; 7];
+            let cost_leaf = if n <= self.max_prims {
+                (n as f32) * half_area * PRIM_COST
+            } else {
+                f32::INFINITY
+            };
+            let (mut best, mut dl, mut dr) = (f32::INFINITY, NONE, NONE);
+            for k in 0..7 {
+                let c = lc[k] + rc[6 - k];
+                if c < best {
+                    (best, dl, dr) = (c, k as u8, 6 - k as u8);
+                }
+            }
+            let cost_internal = best + half_area;
+            (costs[0], decisions[0]) = if cost_leaf < cost_internal {
+                (cost_leaf, pack(LEAF, dl, dr))
+            } else {
+                (cost_internal, pack(INTERNAL, dl, dr))
+            };
+            for i in 1..7 {
+                let (mut best, mut dl, mut dr) = (costs[i - 1], NONE, NONE);
+                for k in 0..i {
+                    let c = lc[k] + rc[i - k - 1];
+                    if c < best {
+                        (best, dl, dr) = (c, k as u8, (i - k - 1) as u8);
+                    }
+                }
+                (costs[i], decisions[i]) = if dl != NONE {
+                    (best, pack(DISTRIBUTE, dl, dr))
+                } else {
+                    (costs[i - 1], decisions[i - 1])
+                };
+            }
+            let mut word = 0u64;
+            for (i, d) in decisions.iter().enumerate() {
+                word |= (*d as u64) << (8 * i);
+            }
+            self.decisions[id].store(word, Ordering::Relaxed);
+            (costs, n)
+        }
+
+        /// The BVH2 nodes that become the children of the wide node at `id`.
+        fn children(&self, id: usize, children: &mut [u32; 8], count: &mut usize, i: usize) {
+            let node = &self.nodes[id];
+            if node.is_leaf() {
+                children[*count] = id as u32;
+                *count += 1;
+                return;
+            }
+            let d = self.decision(id, i);
+            for (child, slot) in [
+                (node.first_index as usize, left(d)),
+                (node.first_index as usize + 1, right(d)),
+            ] {
+                // NONE (no finite split: never for finite boxes) falls back to slot 0.
+                let slot = if slot >= 7 { 0 } else { slot };
+                if kind(self.decision(child, slot)) == DISTRIBUTE {
+                    self.children(child, children, count, slot);
+                } else {
+                    children[*count] = child as u32;
+                    *count += 1;
+                }
+            }
+        }
+
+        /// Children in the octant order of their centroids (greedy assignment).
+        fn order_children(&self, id: usize, children: &mut [u32; 8], count: usize) {
+            let p = self.nodes[id].aabb().center();
+            let mut cost = [[f32::MAX; 8]; 8];
+            for (s, d) in self.directions.iter().enumerate() {
+                for c in 0..count {
+                    let v = self.nodes[children[c] as usize].aabb().center() - p;
+                    cost[c][s] = d.dot(v);
+                }
+            }
+            let mut assignment = [usize::MAX; 8];
+            let mut slot_filled = [false; 8];
+            loop {
+                let (mut min_cost, mut min_slot, mut min_index) =
+                    (f32::MAX, usize::MAX, usize::MAX);
+                for c in 0..count {
+                    if assignment[c] == usize::MAX {
+                        for (s, filled) in slot_filled.iter().enumerate() {
+                            if !filled && cost[c][s] < min_cost {
+                                (min_cost, min_slot, min_index) = (cost[c][s], s, c);
+                            }
+                        }
+                    }
+                }
+                if min_slot == usize::MAX {
+                    break;
+                }
+                slot_filled[min_slot] = true;
+                assignment[min_index] = min_slot;
+            }
+            let original = std::mem::replace(children, [u32::MAX; 8]);
+            for c in 0..count {
+                children[assignment[c]] = original[c];
+            }
+        }
+
+        fn push_primitives(&self, id: usize, prims: &mut Vec<u32>) -> u32 {
+            let node = &self.nodes[id];
+            if node.is_leaf() {
+                let first = node.first_index as usize;
+                prims.extend_from_slice(
+                    &self.primitive_indices[first..first + node.prim_count as usize],
+                );
+                return node.prim_count;
+            }
+            self.push_primitives(node.first_index as usize, prims)
+                + self.push_primitives(node.first_index as usize + 1, prims)
+        }
+
+        /// The wide subtree rooted at BVH2 node `id`, emitted on its own: root at
+        /// 0, then the depth-first layout of obvhs (a node's internal children
+        /// contiguous, allocated when the node is emitted).
+        fn subtree(&self, id: usize, depth: u32) -> Out {
+            let mut out = Out::default();
+            out.nodes.push(CwBvhNode::default());
+            self.emit(&mut out, 0, id, depth);
+            out
+        }
+
+        fn emit(&self, out: &mut Out, slot: usize, id: usize, depth: u32) {
+            let aabb = self.nodes[id].aabb();
+            let mut node = out.nodes[slot];
+            node.p = aabb.min.into();
+            let e = ((aabb.max - aabb.min).max(Vec3A::splat(1e-20)) * DENOM)
+                .log2()
+                .ceil()
+                .exp2();
+            let rcp_e = 1.0 / e;
+            let eb: UVec3 = UVec3::new(e.x.to_bits(), e.y.to_bits(), e.z.to_bits()) >> 23;
+            node.e = [eb.x as u8, eb.y as u8, eb.z as u8];
+
+            let mut children = [u32::MAX; 8];
+            let mut count = 0;
+            self.children(id, &mut children, &mut count, 0);
+            self.order_children(id, &mut children, count);
+
+            node.imask = 0;
+            node.primitive_base_idx = out.prims.len() as u32;
+            node.child_base_idx = out.nodes.len() as u32;
+            let mut internal = 0;
+            let mut num_primitives = 0u32;
+            for (i, &child) in children.iter().enumerate() {
+                if child == u32::MAX {
+                    continue;
+                }
+                let child_aabb = self.nodes[child as usize].aabb();
+                let lo = ((child_aabb.min - aabb.min) * rcp_e)
+                    .floor()
+                    .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
+                let hi = ((child_aabb.max - aabb.min) * rcp_e)
+                    .ceil()
+                    .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
+                node.child_min_x[i] = lo.x as u8;
+                node.child_min_y[i] = lo.y as u8;
+                node.child_min_z[i] = lo.z as u8;
+                node.child_max_x[i] = hi.x as u8;
+                node.child_max_y[i] = hi.y as u8;
+                node.child_max_z[i] = hi.z as u8;
+                if kind(self.decision(child as usize, 0)) == INTERNAL {
+                    node.imask |= 1 << i;
+                    node.child_meta[i] = (24 + i as u8) | 0b0010_0000;
+                    internal += 1;
+                } else {
+                    let n = self.push_primitives(child as usize, &mut out.prims);
+                    debug_assert!((1..=3).contains(&n), "leaf of {n} primitives");
+                    // Unary primitive count in the top 3 bits, offset below.
+                    node.child_meta[i] =
+                        num_primitives as u8 | ((((1u32 << n.min(3)) - 1) << 5) as u8);
+                    num_primitives += n;
+                }
+            }
+            let base = out.nodes.len();
+            out.nodes.resize(base + internal, CwBvhNode::default());
+            out.nodes[slot] = node;
+
+            let inner = children
+                .iter()
+                .enumerate()
+                .filter(|&(i, _)| node.imask & (1 << i) != 0)
+                .map(|(_, &c)| c as usize);
+            if depth < PAR_DEPTH_EMIT {
+                let ids: Vec<usize> = inner.collect();
+                let subs: Vec<Out> = ids
+                    .par_iter()
+                    .map(|&c| self.subtree(c, depth + 1))
+                    .collect();
+                for (k, sub) in subs.into_iter().enumerate() {
+                    splice(out, base + k, sub);
+                }
+            } else {
+                for (k, c) in inner.enumerate() {
+                    self.emit(out, base + k, c, depth + 1);
+                }
+            }
+        }
+    }
+
+    /// Appends a separately emitted subtree as if it had been emitted in place:
+    /// its root goes to `slot`, its other nodes (local index l ≥ 1) to
+    /// `len + l − 1`, its primitives after the current ones.
+    fn splice(out: &mut Out, slot: usize, sub: Out) {
+        let node_base = out.nodes.len() as u32;
+        let prim_base = out.prims.len() as u32;
+        let fix = |mut n: CwBvhNode| {
+            n.child_base_idx = node_base + n.child_base_idx - 1;
+            n.primitive_base_idx += prim_base;
+            n
+        };
+        out.nodes[slot] = fix(sub.nodes[0]);
+        out.nodes.extend(sub.nodes[1..].iter().map(|&n| fix(n)));
+        out.prims.extend_from_slice(&sub.prims);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3A;
+    use obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh;
+
+    use super::*;
+
+    /// A bumpy grid of 2·n² triangles plus `soup` random ones (fixed LCG seed):
+    /// coherent surface and overlapping clutter.
+    fn mesh(n: usize, soup: usize) -> Vec<Triangle> {
+        let h = |x: f32, z: f32| 0.2 * (7.0 * x).sin() * (5.0 * z).cos();
+        let p = |i: usize, j: usize| {
+            let (x, z) = (i as f32 / n as f32, j as f32 / n as f32);
+            Vec3A::new(x, h(x, z), z)
+        };
+        let mut tris = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let (a, b, c, d) = (p(i, j), p(i + 1, j), p(i, j + 1), p(i + 1, j + 1));
+                tris.push(Triangle {
+                    v0: a,
+                    v1: b,
+                    v2: c,
+                });
+                tris.push(Triangle {
+                    v0: b,
+                    v1: d,
+                    v2: c,
+                });
+            }
+        }
+        let mut s = 7u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for _ in 0..soup {
+            let o = Vec3A::new(r(), r(), r());
+            let mut v = || o + 0.1 * Vec3A::new(r() - 0.5, r() - 0.5, r() - 0.5);
+            tris.push(Triangle {
+                v0: v(),
+                v1: v(),
+                v2: v(),
+            });
+        }
+        tris
+    }
+
+    /// Our converter reproduces obvhs' `bvh2_to_cwbvh` exactly (nodes, quantized
+    /// boxes, child order, primitive order) for every leaf size, with and without
+    /// pre-splits, on meshes big enough for the parallel passes to fork and on
+    /// the degenerate sizes 1–3.
+    #[test]
+    fn matches_obvhs_converter() {
+        for tris in [mesh(90, 3000), mesh(1, 1), mesh(0, 1), mesh(0, 3)] {
+            for preset in [BuildPreset::Fastest, BuildPreset::Medium, BuildPreset::Slow] {
+                let bvh2 = ploc_bvh2(&tris, &params(preset));
+                for max_prims in 1..=3 {
+                    let ours = convert::bvh2_to_cwbvh(&bvh2, max_prims);
+                    let theirs = bvh2_to_cwbvh(&bvh2, max_prims, true, false);
+                    let what = format!("{} tris, {preset:?}, ≤ {max_prims}", tris.len());
+                    assert_eq!(ours.nodes.len(), theirs.nodes.len(), "{what}");
+                    assert!(ours.nodes == theirs.nodes, "{what}: nodes differ");
+                    assert_eq!(ours.primitive_indices, theirs.primitive_indices, "{what}");
+                    assert_eq!(ours.total_aabb, theirs.total_aabb, "{what}");
+                    assert_eq!(ours.uses_spatial_splits, theirs.uses_spatial_splits);
+                }
+            }
+        }
+        let empty = convert::bvh2_to_cwbvh(&Bvh2::default(), 3);
+        assert!(empty.nodes.is_empty() && empty.primitive_indices.is_empty());
+    }
 }
