@@ -111,6 +111,17 @@ impl Distribution1D {
 
     /// Pick a bin with probability `pmf`.
     pub fn sample_discrete(&self, u: f32) -> DiscreteSample {
+        let (index, u_remapped) = self.sample_index(u);
+        DiscreteSample {
+            index,
+            pmf: self.pmf(index),
+            u_remapped,
+        }
+    }
+
+    /// [`sample_discrete`](Self::sample_discrete)'s `(index, u_remapped)` without
+    /// the pmf, for callers that keep their own table of per-bin constants.
+    pub fn sample_index(&self, u: f32) -> (usize, f32) {
         let i = self.find_interval(u);
         let width = self.cdf[i + 1] - self.cdf[i];
         let u_remapped = if width > 0.0 {
@@ -118,11 +129,7 @@ impl Distribution1D {
         } else {
             0.0
         };
-        DiscreteSample {
-            index: i,
-            pmf: self.pmf(i),
-            u_remapped,
-        }
+        (i, u_remapped)
     }
 
     /// Draw `x ∈ [0, 1)` with density `pdf(x)` (inverse of the piecewise-linear cdf).

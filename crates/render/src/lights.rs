@@ -8,7 +8,7 @@ use bvh_scene::{AreaLight, Light, Scene};
 use glam::{Vec2, Vec3};
 
 use brdf::Distribution1D;
-use brdf::warp::sample_uniform_triangle;
+use brdf::warp::sample_uniform_triangle_low_distortion;
 
 /// A punctual light as seen from a shading point: the direction to it, the
 /// distance (`None` for directional), and the intensity term before the
@@ -113,14 +113,30 @@ pub struct AreaSample {
 pub struct LightSet {
     pub punctual: Vec<Light>,
     pub area: Vec<AreaLight>,
-    area_vertices: Vec<[Vec3; 3]>,
-    area_normals: Vec<Vec3>,
-    /// Per area light: its material has an emissive texture, so its radiance
-    /// varies over the triangle and must be read at the point a ray reaches.
-    area_textured: Vec<bool>,
+    /// Per area light, what sampling and its pdf read, packed together.
+    emitters: Vec<Emitter>,
     area_distribution: Distribution1D,
     /// Per scene triangle: index into `area`, or `u32::MAX` when not emissive.
     area_of_primitive: Vec<u32>,
+}
+
+/// One emissive triangle as [`LightSet::sample_area`] and [`LightSet::area_pdf`]
+/// read it (one cache line or two instead of five arrays).
+#[derive(Clone, Copy, Debug)]
+struct Emitter {
+    /// Vertex 0 and the edges to vertices 1 and 2.
+    v0: Vec3,
+    e1: Vec3,
+    e2: Vec3,
+    /// Unit geometric normal.
+    normal: Vec3,
+    radiance: Vec3,
+    /// `pmf / area`: the density per unit area of a point on this triangle.
+    pdf_area: f32,
+    double_sided: bool,
+    /// Its material has an emissive texture, so its radiance varies over the
+    /// triangle and must be read at the point a ray reaches.
+    textured: bool,
 }
 
 /// Marks a triangle that is not an area light.
@@ -151,22 +167,30 @@ impl LightSet {
         }
         // Pick triangles by emitted power (sum over RGB): pbrt-v4's PowerLightSampler.
         let power: Vec<f32> = area.iter().map(|a| a.power.element_sum()).collect();
-        LightSet {
-            area_vertices: area.iter().map(|a| scene.triangle(a.primitive)).collect(),
-            area_normals: area
-                .iter()
-                .map(|a| scene.triangle_normal(a.primitive))
-                .collect(),
-            area_textured: area
-                .iter()
-                .map(|a| {
-                    scene
+        let area_distribution = Distribution1D::new(&power);
+        let emitters = area
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let [v0, v1, v2] = scene.triangle(a.primitive);
+                Emitter {
+                    v0,
+                    e1: v1 - v0,
+                    e2: v2 - v0,
+                    normal: scene.triangle_normal(a.primitive),
+                    radiance: a.radiance,
+                    pdf_area: area_distribution.pmf(i) / a.area,
+                    double_sided: a.double_sided,
+                    textured: scene
                         .materials
                         .get(scene.triangle_material(a.primitive) as usize)
-                        .is_some_and(|m| m.emissive_texture.is_some())
-                })
-                .collect(),
-            area_distribution: Distribution1D::new(&power),
+                        .is_some_and(|m| m.emissive_texture.is_some()),
+                }
+            })
+            .collect();
+        LightSet {
+            emitters,
+            area_distribution,
             area_of_primitive,
             punctual: if drop_default_light && scene.lights == [bvh_scene::default_light()] {
                 Vec::new()
@@ -185,7 +209,7 @@ impl LightSet {
     /// is then only the factor × strength (with the face test), and the
     /// emitted radiance must be read at the point with `Scene::emission`.
     pub fn is_textured(&self, light: usize) -> bool {
-        self.area_textured.get(light).copied().unwrap_or(false)
+        self.emitters.get(light).is_some_and(|e| e.textured)
     }
 
     /// Index into [`Self::area`] of the emissive triangle `primitive`, if it is one.
@@ -196,42 +220,46 @@ impl LightSet {
         }
     }
 
-    /// Samples a point on an emissive triangle for shading point `p`:
-    /// triangle by power (`pmf`), point uniform on its area (`1/A`), density
-    /// converted to solid angle by `d² / |cos θ_l|` (pbrt-v4 §12.3.2, eq. 12.7).
-    pub fn sample_area(&self, p: Vec3, uc: f32, u: Vec2) -> Option<AreaSample> {
-        if self.area.is_empty() {
+    /// Samples a point on an emissive triangle for shading point `p` from one
+    /// 2D number: `u.x` picks the triangle by power (`pmf`) and, rescaled to
+    /// `[0, 1)` within the triangle's cdf interval (pbrt-v4 §A.1 "sample
+    /// reuse": given the pick it is uniform and independent of it), gives with
+    /// `u.y` a point uniform on its area (`1/A`, Heitz's low-distortion map, so
+    /// a stratified `u` stays stratified over all emitters at once); the density
+    /// is converted to solid angle by `d² / |cos θ_l|` (pbrt-v4 §12.3.2, eq. 12.7).
+    pub fn sample_area(&self, p: Vec3, u: Vec2) -> Option<AreaSample> {
+        if self.emitters.is_empty() {
             return None;
         }
-        let pick = self.area_distribution.sample_discrete(uc);
-        let (i, pmf) = (pick.index, pick.pmf);
-        if pmf <= 0.0 {
+        let (i, ux) = self.area_distribution.sample_index(u.x);
+        let e = self.emitters.get(i)?;
+        if !(e.pdf_area > 0.0) {
             return None;
         }
-        let [a, b, c] = self.area_vertices[i];
-        let bary = sample_uniform_triangle(u);
-        let q = a * bary.x + b * bary.y + c * bary.z;
+        let bary = sample_uniform_triangle_low_distortion(Vec2::new(ux, u.y));
+        let q = e.v0 + e.e1 * bary.y + e.e2 * bary.z;
         let v = q - p;
         let d2 = v.length_squared();
+        if !(d2 > 0.0) {
+            return None;
+        }
         let d = d2.sqrt();
-        let wi = v.try_normalize()?;
-        let n = self.area_normals[i];
-        let cos_l = n.dot(-wi);
-        let light = &self.area[i];
-        let radiance = if cos_l > 0.0 || light.double_sided {
-            light.radiance
+        let wi = v / d;
+        let cos_l = -e.normal.dot(wi);
+        let abs_cos = cos_l.abs();
+        if !(abs_cos > 0.0) {
+            return None;
+        }
+        let radiance = if cos_l > 0.0 || e.double_sided {
+            e.radiance
         } else {
             Vec3::ZERO
         };
-        let abs_cos = cos_l.abs();
-        if abs_cos <= 0.0 || !(d > 0.0) {
-            return None;
-        }
-        let pdf = pmf / light.area * d2 / abs_cos;
+        let pdf = e.pdf_area * d2 / abs_cos;
         pdf.is_finite().then_some(AreaSample {
             light: i,
             point: q,
-            normal: n,
+            normal: e.normal,
             wi,
             distance: d,
             radiance,
@@ -242,19 +270,19 @@ impl LightSet {
     /// Solid-angle density with which [`Self::sample_area`] picks the point `q` on
     /// area light `light` (normal `n`) seen from `p`.
     pub fn area_pdf(&self, light: usize, p: Vec3, q: Vec3) -> f32 {
-        let Some(a) = self.area.get(light) else {
+        let Some(e) = self.emitters.get(light) else {
             return 0.0;
         };
         let v = q - p;
         let d2 = v.length_squared();
-        let Some(wi) = v.try_normalize() else {
-            return 0.0;
-        };
-        let abs_cos = self.area_normals[light].dot(wi).abs();
-        if abs_cos <= 0.0 {
+        if !(d2 > 0.0) {
             return 0.0;
         }
-        self.area_distribution.pmf(light) / a.area * d2 / abs_cos
+        let abs_cos = e.normal.dot(v).abs() / d2.sqrt();
+        if !(abs_cos > 0.0) {
+            return 0.0;
+        }
+        e.pdf_area * d2 / abs_cos
     }
 }
 

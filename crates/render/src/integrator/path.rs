@@ -24,8 +24,7 @@ use glam::{Vec3, Vec3A};
 
 use super::shading::ShadingPoint;
 use super::{
-    Counters, Depth, SHADOW_EPS, SampleResult, SceneContext, first_hit_aovs, offset_origin,
-    power_heuristic, spawn_ray,
+    Counters, Depth, SHADOW_EPS, SampleResult, SceneContext, first_hit_aovs, power_heuristic,
 };
 use crate::lights::{AreaSample, punctual_at};
 use crate::sampler::SkipSampler;
@@ -49,17 +48,22 @@ pub(super) fn li<S: SkipSampler>(
     // Vertex the current ray left from and the BSDF pdf that chose its direction.
     let mut prev: Option<(Vec3, f32)> = None;
     let mut bounce = 0u32;
+    // Constants of the scene, read once per path.
+    let has_area = ctx.lights.has_area();
+    let env_black = ctx.environment.is_black();
     loop {
         counters.rays += 1;
         let dir = Vec3::from(ray.direction);
         let Some(hit) = ctx.scene.intersect(&ray) else {
-            let le = ctx.environment.radiance(dir);
-            if le.max_element() > 0.0 {
-                let w = match prev {
-                    None => 1.0,
-                    Some((_, bsdf_pdf)) => power_heuristic(bsdf_pdf, ctx.environment.pdf(dir)),
-                };
-                l += beta * le * w;
+            if !env_black {
+                let le = ctx.environment.radiance(dir);
+                if le.max_element() > 0.0 {
+                    let w = match prev {
+                        None => 1.0,
+                        Some((_, bsdf_pdf)) => power_heuristic(bsdf_pdf, ctx.environment.pdf(dir)),
+                    };
+                    l += beta * le * w;
+                }
             }
             break;
         };
@@ -84,6 +88,10 @@ pub(super) fn li<S: SkipSampler>(
         }
         let sp = ShadingPoint::new(&hit, dir);
         let wo = sp.wo_local();
+        // Every ray leaving this vertex passes `same_side` first, so it leaves on
+        // `sp.ng`'s side: all share this offset origin (what `offset_origin`
+        // would return for each, bit for bit).
+        let origin = bvh_scene::offset_ray_origin(sp.p, sp.ng);
 
         // Next-event estimation: delta lights, exactly.
         for light in &ctx.lights.punctual {
@@ -102,10 +110,7 @@ pub(super) fn li<S: SkipSampler>(
             let t_max = ps
                 .distance
                 .map_or(f32::INFINITY, |d| d * (1.0 - SHADOW_EPS));
-            if ctx
-                .scene
-                .occluded(offset_origin(sp.p, sp.ng, ps.wi), ps.wi, t_max)
-            {
+            if ctx.scene.occluded(origin, ps.wi, t_max) {
                 continue;
             }
             // Point/spot: E = I/d²; directional: E = irradiance.
@@ -113,27 +118,27 @@ pub(super) fn li<S: SkipSampler>(
             l += beta * f * li * wi.z;
         }
         // One emissive triangle, MIS against the BSDF. Without emissive
-        // triangles `sample_area` returns `None` for any numbers: their two
-        // dimensions are skipped (the later ones keep their values).
-        let area_sample = if ctx.lights.has_area() {
-            let uc = sampler.next_1d();
-            let u = sampler.next_2d();
-            ctx.lights.sample_area(sp.p, uc, u)
+        // triangles `sample_area` returns `None` for any numbers: its
+        // dimension is skipped (the later ones keep their values).
+        let area_sample = if has_area {
+            ctx.lights.sample_area(sp.p, sampler.next_2d())
         } else {
-            sampler.skip_1d();
             sampler.skip_2d();
             None
         };
         if let Some(a) = area_sample
             && a.radiance.max_element() > 0.0
-            && sp.same_side(a.wi)
         {
+            // `wi.z` is `a.wi · n`: the shading-normal half of `same_side`.
             let wi = sp.frame.to_local(a.wi);
-            let f = bsdf.eval(wo, wi);
+            let f = if wi.z > 0.0 && a.wi.dot(sp.ng) > 0.0 {
+                bsdf.eval(wo, wi)
+            } else {
+                Vec3::ZERO
+            };
             if f.max_element() > 0.0 {
                 counters.rays += 1;
-                let o = offset_origin(sp.p, sp.ng, a.wi);
-                if let Some(le) = visible_emission(ctx, o, &a) {
+                if let Some(le) = visible_emission(ctx, origin, &a) {
                     let w = power_heuristic(a.pdf, bsdf.pdf(wo, wi));
                     l += beta * f * le * (wi.z * w / a.pdf);
                 }
@@ -141,7 +146,7 @@ pub(super) fn li<S: SkipSampler>(
         }
         // One environment direction, MIS against the BSDF (none from a black
         // environment, whatever the numbers: its dimension is skipped).
-        let env_sample = if ctx.environment.is_black() {
+        let env_sample = if env_black {
             sampler.skip_2d();
             None
         } else {
@@ -155,8 +160,7 @@ pub(super) fn li<S: SkipSampler>(
             let f = bsdf.eval(wo, wi);
             if f.max_element() > 0.0 {
                 counters.rays += 1;
-                let o = offset_origin(sp.p, sp.ng, e.wi);
-                if !ctx.scene.occluded(o, e.wi, f32::INFINITY) {
+                if !ctx.scene.occluded(origin, e.wi, f32::INFINITY) {
                     let w = power_heuristic(e.pdf, bsdf.pdf(wo, wi));
                     l += beta * f * e.radiance * (wi.z * w / e.pdf);
                 }
@@ -192,7 +196,7 @@ pub(super) fn li<S: SkipSampler>(
             beta /= q;
         }
         prev = Some((sp.p, s.pdf));
-        ray = spawn_ray(sp.p, sp.ng, wi);
+        ray = Ray::new(Vec3A::from(origin), Vec3A::from(wi), 0.0, f32::INFINITY);
     }
     match first {
         Some(mut r) => {
