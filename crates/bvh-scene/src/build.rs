@@ -5,13 +5,90 @@
 //! more than the build itself on 10⁶ triangles), with padded primitive boxes, and
 //! with our own BVH2 → CWBVH conversion ([`convert`]: same output as obvhs',
 //! less memory, parallel).
+//!
+//! # Where the time goes (issue 5: "build no slower than Embree")
+//!
+//! Measured 2026-12-14 on the 2-vCPU machine shared with other sessions' compiles
+//! (1-minute load 4–5, so every figure is ±15 %), `render info` on the generated
+//! 1,048,576-triangle sphere (`/work/peers-out/sphere-1m.glb`), obvhs' Medium
+//! preset, phases timed with temporary `Instant`s:
+//!
+//! | phase | before | now |
+//! |---|---|---|
+//! | boxes + padding | 5 ms + in PLOC | parallel, ~5 ms |
+//! | PLOC (Morton sort, merge passes; obvhs) | 310–380 ms | 270–350 ms (search distance 6, see `params`) |
+//! | reinsertion, ratio 0.05 (obvhs, parallel) | 110 ms | 110 ms |
+//! | BVH2 → CWBVH: allocation / DP / emission | 46 / 120 / 172 ms | 1 / 95 / 190 ms |
+//!
+//! obvhs' converter spends 46 ms just filling its 117 MB decision table (2·10⁶
+//! nodes × 7 × 8 B of fresh pages; page faults were ~15 % of the build's
+//! profile) and runs single-threaded; [`convert`] keeps 8 B per node and forks
+//! both passes. On this loaded machine the second core barely helps (with load
+//! 4–5, 2 rayon threads were no faster than 1, sometimes slower), so the wins
+//! measured here are the serial ones.
+//!
+//! Back to back at load 5.4 (best of 3): sphere-1m ours 1.04 s (was 1.23 s)
+//! against Embree 4.4's 0.65 s (1.6×; was 1.9×); bunny (69 k) 0.047 s against
+//! 0.026 s (unchanged). Quiet-machine Embree: 0.344 s for sphere-1m. The target
+//! is still missed: what is left is mostly obvhs' PLOC (serial merge loop,
+//! ~300 ms floor even at search distance 1) and the tree walks of the conversion
+//! (memory-latency bound: the reinserted BVH2 is not in depth-first order).
+//!
+//! # Presets: build time against tree quality
+//!
+//! Rays/s of `render rays` cannot separate presets on this machine (the same
+//! binary and rays vary 2× between runs), so quality is compared by the CWBVH's
+//! SAH (Σ child box area / root area: `N` over internal children, `T` over
+//! primitives; cost ≈ N + 0.3 T, the converter's own weights), deterministic:
+//!
+//! | mesh | PLOC distance / threshold / reinsertion | N | T | build s (load ~5) |
+//! |---|---|---|---|---|
+//! | sphere-1m | 14 / 3 / 0.05 (obvhs Medium) | 14.99 | 6.40 | 1.02–1.12 |
+//! | sphere-1m | 6 / 3 / 0.05 | 15.07 | 6.41 | 1.13–1.26 |
+//! | sphere-1m | **6 / 5 / 0.05 (our Medium)** | 14.90 | 6.50 | 0.91 |
+//! | sphere-1m | 6 / 4 / 0.03 | 15.00 | 6.47 | 0.93–0.95 |
+//! | sphere-1m | 14 / 3 / 0.03 | 15.01 | 6.40 | 1.07–1.09 |
+//! | sphere-1m | 2 / 0 / 0.05 | 15.15 | 6.42 | 1.05–1.08 |
+//! | bunny | 14 / 3 / 0.05 (obvhs Medium) | 9.46 | 4.69 | 0.050–0.064 |
+//! | bunny | **6 / 5 / 0.05 (our Medium)** | 9.46 | 4.75 | 0.036–0.059 |
+//! | bunny | 6 / 3 / 0.05 | 9.39 | 4.71 | 0.045–0.050 |
+//!
+//! The obvhs presets (N, T): sphere-1m Fastest (16.99, 5.15; leaves of 1),
+//! VeryFast (15.47, 6.48), Fast (15.03, 6.45), Medium (14.99, 6.40), Slow (14.86,
+//! 6.44); bunny Fastest (10.86, 3.62), VeryFast (9.82, 4.73), Fast (9.50, 4.73),
+//! Medium (9.46, 4.69), Slow (9.31, 4.72). Past VeryFast the SAH moves by < 1 %
+//! while the build time doubles per step, so Medium keeps obvhs' reinsertion and
+//! takes the cheaper PLOC search (its N + 0.3 T is 0.4 % below obvhs' Medium on
+//! the sphere, 0.2 % above on the bunny). `tools/peers/build_presets.py` prints
+//! build s and rays/s per preset next to Embree's build; its run with this file
+//! (load 3.5–5.5, best of 3, 1 thread, all `check`s ok; the rays/s are within the
+//! machine's noise of each other):
+//!
+//! | mesh | preset | build s | Embree build s | primary Mrays/s | random Mrays/s |
+//! |---|---|---|---|---|---|
+//! | bunny | Fastest | 0.037 | 0.017 | 8.98 | 2.57 |
+//! | bunny | VeryFast | 0.033 | 0.017 | 10.12 | 3.19 |
+//! | bunny | Fast | 0.035 | 0.017 | 10.03 | 3.17 |
+//! | bunny | Medium | 0.034 | 0.017 | 10.17 | 3.22 |
+//! | bunny | Slow | 0.053 | 0.017 | 10.14 | 3.20 |
+//! | bunny | VerySlow | 0.102 | 0.017 | 10.56 | 3.41 |
+//! | sphere-1m | Fastest | 0.660 | 0.409 | 6.51 | 0.68 |
+//! | sphere-1m | VeryFast | 0.674 | 0.409 | 5.06 | 0.50 |
+//! | sphere-1m | Fast | 1.089 | 0.409 | 4.92 | 0.56 |
+//! | sphere-1m | Medium | 1.127 | 0.409 | 4.83 | 0.57 |
+//! | sphere-1m | Slow | 2.422 | 0.409 | 4.81 | 0.53 |
+//! | sphere-1m | VerySlow | 5.391 | 0.409 | 4.93 | 0.52 |
+//!
+//! (The sphere rows were taken while the load rose from 3.5 to 5.5: read the
+//! build column top to bottom as an upper bound; Fastest's leaves of one
+//! triangle make its tree 13 % costlier by SAH yet it traced fastest here.)
 
 use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
     bvh2::{Bvh2, leaf_collapser::collapse, reinsertion::ReinsertionOptimizer},
     cwbvh::CwBvh,
-    ploc::PlocBuilder,
+    ploc::{PlocBuilder, PlocSearchDistance},
     splits::split_aabbs_preset,
     triangle::Triangle,
 };
@@ -19,12 +96,20 @@ use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::BuildPreset;
 
+/// The obvhs presets, except `Medium` (the default): obvhs' `medium_build` with
+/// PLOC search distance 6 instead of 14 and distance 1 for the first 5 merge
+/// passes instead of 3 (see the module doc: ~10 % less build time on 10⁶
+/// triangles, CWBVH SAH within 0.4 % of obvhs' Medium on both test meshes).
 pub(crate) fn params(preset: BuildPreset) -> BvhBuildParams {
     match preset {
         BuildPreset::Fastest => BvhBuildParams::fastest_build(),
         BuildPreset::VeryFast => BvhBuildParams::very_fast_build(),
         BuildPreset::Fast => BvhBuildParams::fast_build(),
-        BuildPreset::Medium => BvhBuildParams::medium_build(),
+        BuildPreset::Medium => BvhBuildParams {
+            ploc_search_distance: PlocSearchDistance::Low,
+            search_depth_threshold: 5,
+            ..BvhBuildParams::medium_build()
+        },
         BuildPreset::Slow => BvhBuildParams::slow_build(),
         BuildPreset::VerySlow => BvhBuildParams::very_slow_build(),
     }
