@@ -12,7 +12,10 @@ use obvhs::{
     triangle::Triangle,
 };
 
-use crate::{BuildPreset, build};
+use crate::{
+    BuildPreset, build,
+    triangle::{SoaTriangle, Tri4},
+};
 
 /// The BVH layout used for traversal.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -42,26 +45,25 @@ pub(crate) struct WideNode {
     children: [ChildRef; 8],
 }
 
-/// A child of a [`WideNode`]: an inner node's index, or (top bit set) a leaf's
-/// first slot in bits 0–28 and its primitive count (1–3) in bits 29–30. An
-/// empty child has an inverted box and is never entered.
+/// A child of a [`WideNode`]: an inner node's index, or (top bit set) the
+/// index of a leaf's triangle packet. An empty child has an inverted box and is
+/// never entered.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(transparent)]
 pub(crate) struct ChildRef(u32);
 
 impl ChildRef {
     const LEAF: u32 = 1 << 31;
-    const FIRST_BITS: u32 = 29;
-    /// Slots a leaf reference can address.
-    pub(crate) const MAX_SLOTS: usize = 1 << Self::FIRST_BITS;
+    /// Leaves (packets) a reference can address.
+    pub(crate) const MAX_LEAVES: usize = 1 << 31;
 
     fn node(index: u32) -> Self {
         ChildRef(index)
     }
 
-    fn leaf(first: u32, count: u32) -> Self {
-        debug_assert!((first as usize) < Self::MAX_SLOTS && (1..=3).contains(&count));
-        ChildRef(Self::LEAF | count << Self::FIRST_BITS | first)
+    fn leaf(packet: u32) -> Self {
+        debug_assert!((packet as usize) < Self::MAX_LEAVES);
+        ChildRef(Self::LEAF | packet)
     }
 
     #[inline(always)]
@@ -69,13 +71,21 @@ impl ChildRef {
         self.0 & Self::LEAF != 0
     }
 
-    /// The slots of a leaf reference.
+    /// The packet of a leaf reference.
     #[inline(always)]
-    fn slots(self) -> std::ops::Range<usize> {
-        let first = (self.0 & ((1 << Self::FIRST_BITS) - 1)) as usize;
-        let count = ((self.0 >> Self::FIRST_BITS) & 3) as usize;
-        first..first + count
+    fn packet(self) -> usize {
+        (self.0 & !Self::LEAF) as usize
     }
+}
+
+/// The primitive tests a traversal calls: per BVH slot (the binary layout) or
+/// per leaf packet (the wide layout).
+pub(crate) trait Primitives {
+    /// Distance to the slot's primitive within `[tmin, tmax]`, or ∞.
+    fn slot(&mut self, tmax: f32, slot: usize) -> f32;
+    /// The closest (slot, t) of the packet within `[tmin, tmax]`, the lowest
+    /// slot among equal distances.
+    fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)>;
 }
 
 /// Rounds the exact (f64) plane `x` outward to f32: down for a minimum, up for a maximum.
@@ -105,7 +115,8 @@ fn round_out(x: f64, up: bool) -> f32 {
 }
 
 impl WideNode {
-    fn from_cwbvh(n: &CwBvhNode) -> Self {
+    /// The node of `n`; its leaves become packets of `slots`, appended to `leaves`.
+    fn from_cwbvh(n: &CwBvhNode, slots: &[SoaTriangle], leaves: &mut Vec<Tri4>) -> Self {
         let e = n.compute_extent();
         let (p, e) = (n.p.to_array(), e.to_array());
         let q = [
@@ -138,7 +149,9 @@ impl WideNode {
                 ChildRef::default()
             } else if n.is_leaf(c) {
                 let (first, count) = n.child_primitives(c);
-                ChildRef::leaf(first, count)
+                let (first, count) = (first as usize, count as usize);
+                leaves.push(Tri4::new(&slots[first..first + count], first as u32));
+                ChildRef::leaf(leaves.len() as u32 - 1)
             } else {
                 ChildRef::node(n.child_node_index(c))
             }
@@ -312,14 +325,30 @@ enum Query {
 /// ray tracing", §4).
 pub(crate) struct WideBvh {
     nodes: Vec<WideNode>,
+    /// One triangle packet per leaf, in the order the conversion meets them.
+    leaves: Vec<Tri4>,
     /// The stack a traversal needs: 7·depth + 1.
     stack_len: usize,
     isa: Isa,
 }
 
 impl WideBvh {
-    fn from_cwbvh(bvh: &CwBvh) -> Self {
-        let nodes: Vec<WideNode> = bvh.nodes.iter().map(WideNode::from_cwbvh).collect();
+    /// `triangles` in the build's input order.
+    fn from_cwbvh(bvh: &CwBvh, triangles: &[Triangle]) -> Self {
+        let slots: Vec<SoaTriangle> = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| {
+                let t = &triangles[i as usize];
+                SoaTriangle::new([t.v0, t.v1, t.v2])
+            })
+            .collect();
+        let mut leaves = Vec::new();
+        let nodes: Vec<WideNode> = bvh
+            .nodes
+            .iter()
+            .map(|n| WideNode::from_cwbvh(n, &slots, &mut leaves))
+            .collect();
         // Depth by a walk from the root (children have larger indices than
         // their parents in obvhs' layout, but the walk does not rely on it).
         let mut depth = 0usize;
@@ -336,6 +365,7 @@ impl WideBvh {
         }
         WideBvh {
             nodes,
+            leaves,
             stack_len: 7 * depth + 1,
             isa: Isa::detect(),
         }
@@ -344,23 +374,18 @@ impl WideBvh {
     /// Closest hit: `f(tmax, slot)` returns the distance to the slot's primitive
     /// or ∞; returns (slot, t) of the closest below `ray.tmax`.
     #[inline(always)]
-    fn closest<F: FnMut(f32, usize) -> f32>(&self, ray: &Ray, mut f: F) -> Option<(usize, f32)> {
-        self.run(Query::Closest, ray, &mut f)
+    fn closest<P: Primitives>(&self, ray: &Ray, p: &mut P) -> Option<(usize, f32)> {
+        self.run(Query::Closest, ray, p)
     }
 
     /// Any hit: `true` as soon as `f` returns a distance below `ray.tmax`.
     #[inline(always)]
-    fn any<F: FnMut(f32, usize) -> f32>(&self, ray: &Ray, mut f: F) -> bool {
-        self.run(Query::Any, ray, &mut f).is_some()
+    fn any<P: Primitives>(&self, ray: &Ray, p: &mut P) -> bool {
+        self.run(Query::Any, ray, p).is_some()
     }
 
     #[inline(always)]
-    fn run<F: FnMut(f32, usize) -> f32>(
-        &self,
-        query: Query,
-        ray: &Ray,
-        f: &mut F,
-    ) -> Option<(usize, f32)> {
+    fn run<P: Primitives>(&self, query: Query, ray: &Ray, f: &mut P) -> Option<(usize, f32)> {
         if self.nodes.is_empty() {
             return None;
         }
@@ -374,18 +399,18 @@ impl WideBvh {
     }
 
     #[inline(always)]
-    fn dispatch<F: FnMut(f32, usize) -> f32>(
+    fn dispatch<P: Primitives>(
         &self,
         query: Query,
         ray: &Ray,
-        f: &mut F,
+        f: &mut P,
         stack: &mut [MaybeUninit<Entry>],
     ) -> Option<(usize, f32)> {
         match self.isa {
             // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx => unsafe { self.traverse_avx(query, ray, f, stack) },
-            Isa::Portable => self.traverse::<Portable, F>(query, ray, f, stack),
+            Isa::Portable => self.traverse::<Portable, P>(query, ray, f, stack),
         }
     }
 
@@ -396,23 +421,23 @@ impl WideBvh {
     /// The CPU must support AVX.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    unsafe fn traverse_avx<F: FnMut(f32, usize) -> f32>(
+    unsafe fn traverse_avx<P: Primitives>(
         &self,
         query: Query,
         ray: &Ray,
-        f: &mut F,
+        f: &mut P,
         stack: &mut [MaybeUninit<Entry>],
     ) -> Option<(usize, f32)> {
-        self.traverse::<Avx, F>(query, ray, f, stack)
+        self.traverse::<Avx, P>(query, ray, f, stack)
     }
 
     /// The traversal loop over a stack of at least `self.stack_len` entries.
     #[inline(always)]
-    fn traverse<T: NodeTest, F: FnMut(f32, usize) -> f32>(
+    fn traverse<T: NodeTest, P: Primitives>(
         &self,
         query: Query,
         ray: &Ray,
-        f: &mut F,
+        f: &mut P,
         stack: &mut [MaybeUninit<Entry>],
     ) -> Option<(usize, f32)> {
         let node_ray = NodeRay::new(ray);
@@ -462,14 +487,13 @@ impl WideBvh {
                     continue;
                 }
             } else {
-                for slot in current.slots() {
-                    let t = f(tmax, slot);
-                    if t < tmax {
-                        tmax = t;
-                        best = Some((slot, t));
-                        if query == Query::Any {
-                            return best;
-                        }
+                if let Some((slot, t)) = f.packet(tmax, &self.leaves[current.packet()])
+                    && t < tmax
+                {
+                    tmax = t;
+                    best = Some((slot, t));
+                    if query == Query::Any {
+                        return best;
                     }
                 }
             }
@@ -505,11 +529,13 @@ impl Accel {
     ) -> (Accel, Vec<u32>, Duration) {
         let start = Instant::now();
         let (accel, indices) = match layout {
-            // Leaf references address 2²⁹ slots: beyond that (≥ 27 GB of
-            // triangles and shading data), the binary layout.
-            BvhLayout::Cwbvh if triangles.len() < ChildRef::MAX_SLOTS / 2 => {
+            // Leaf references address 2³¹ packets: beyond that, the binary layout.
+            BvhLayout::Cwbvh if triangles.len() < ChildRef::MAX_LEAVES / 2 => {
                 let cw = build::cwbvh(triangles, preset);
-                (Accel::Wide(WideBvh::from_cwbvh(&cw)), cw.primitive_indices)
+                (
+                    Accel::Wide(WideBvh::from_cwbvh(&cw, triangles)),
+                    cw.primitive_indices,
+                )
             }
             BvhLayout::Cwbvh | BvhLayout::Bvh2 => {
                 let mut bvh2 = build::bvh2(triangles, preset);
@@ -539,16 +565,12 @@ impl Accel {
     /// Closest hit below `ray.tmax`: `f(tmax, slot)` is the distance to the slot's
     /// primitive (∞ for none) given the current closest distance; (slot, t).
     #[inline]
-    pub(crate) fn closest<F: FnMut(f32, usize) -> f32>(
-        &self,
-        ray: &Ray,
-        mut f: F,
-    ) -> Option<(usize, f32)> {
+    pub(crate) fn closest<P: Primitives>(&self, ray: &Ray, p: &mut P) -> Option<(usize, f32)> {
         match self {
-            Accel::Wide(b) => b.closest(ray, f),
+            Accel::Wide(b) => b.closest(ray, p),
             Accel::Bin(b) => {
                 let mut hit = RayHit::none();
-                b.ray_traverse(*ray, &mut hit, |r, slot| f(r.tmax, slot))
+                b.ray_traverse(*ray, &mut hit, |r, slot| p.slot(r.tmax, slot))
                     .then_some((hit.primitive_id as usize, hit.t))
             }
         }
@@ -556,10 +578,10 @@ impl Accel {
 
     /// `true` when some `f(tmax, slot)` is below `ray.tmax` (early out).
     #[inline]
-    pub(crate) fn any<F: FnMut(f32, usize) -> f32>(&self, ray: &Ray, mut f: F) -> bool {
+    pub(crate) fn any<P: Primitives>(&self, ray: &Ray, p: &mut P) -> bool {
         match self {
-            Accel::Wide(b) => b.any(ray, f),
-            Accel::Bin(b) => !b.ray_traverse_miss(*ray, |r, slot| f(r.tmax, slot)),
+            Accel::Wide(b) => b.any(ray, p),
+            Accel::Bin(b) => !b.ray_traverse_miss(*ray, |r, slot| p.slot(r.tmax, slot)),
         }
     }
 }
@@ -584,6 +606,33 @@ mod tests {
 
         fn point(&mut self) -> Vec3A {
             vec3a(self.next(), self.next(), self.next()) * 2.0 - 1.0
+        }
+    }
+
+    /// The scalar test per slot, also for packets (the reference of `intersect4`).
+    struct Scalar<'a>(&'a ShearedRay, &'a [SoaTriangle]);
+
+    impl Primitives for Scalar<'_> {
+        fn slot(&mut self, tmax: f32, slot: usize) -> f32 {
+            self.0.intersect(&self.1[slot], tmax)
+        }
+
+        fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
+            let packet = self.0.intersect4(leaf, tmax);
+            // The packet test equals the scalar one lane by lane, bit for bit.
+            let (mut best, mut tmax) = (None, tmax);
+            for slot in leaf.first as usize..(leaf.first + leaf.count) as usize {
+                let t = self.slot(tmax, slot);
+                if t.is_finite() && (best.is_none() || t < tmax) {
+                    tmax = t;
+                    best = Some((slot, t));
+                }
+            }
+            assert_eq!(
+                packet.map(|(s, t)| (s, t.to_bits())),
+                best.map(|(s, t)| (s, t.to_bits()))
+            );
+            packet
         }
     }
 
@@ -667,18 +716,23 @@ mod tests {
             let ray = Ray::new(o, d, 0.0, if k % 3 == 0 { 0.7 } else { f32::INFINITY });
             let sheared = ShearedRay::new(&ray);
             let test = |tmax: f32, slot: usize| sheared.intersect(&slots[slot], tmax);
-            // The oracle: the smallest t over all slots.
-            let scan = (0..slots.len())
-                .map(|s| test(ray.tmax, s))
-                .fold(f32::INFINITY, f32::min);
+            // The oracle: the smallest t over all slots, the first slot among equals.
+            let mut scan = None;
+            for s in 0..slots.len() {
+                let t = test(ray.tmax, s);
+                if t.is_finite() && scan.is_none_or(|(_, best)| t < best) {
+                    scan = Some((s, t));
+                }
+            }
             let mut results = Vec::new();
             for &isa in &isas {
                 bvh.isa = isa;
-                let closest = bvh.closest(&ray, test);
-                let any = bvh.any(&ray, test);
+                let mut p = Scalar(&sheared, &slots);
+                let closest = bvh.closest(&ray, &mut p);
+                let any = bvh.any(&ray, &mut p);
                 assert_eq!(
                     closest.map(|(_, t)| t.to_bits()),
-                    (scan < f32::INFINITY).then_some(scan.to_bits()),
+                    scan.map(|(_, t)| t.to_bits()),
                     "ray {k}: {isa:?} closest t differs from the scan"
                 );
                 assert_eq!(

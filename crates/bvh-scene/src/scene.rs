@@ -6,9 +6,9 @@ use std::time::Instant;
 use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 use obvhs::triangle::Triangle;
 
-use crate::bvh::{Accel, BvhLayout};
+use crate::bvh::{Accel, BvhLayout, Primitives};
 use crate::load::{self, Geometry, TriRecord};
-use crate::triangle::{ShearedRay, SoaTriangle};
+use crate::triangle::{ShearedRay, SoaTriangle, Tri4};
 use crate::{
     Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
     PrimitiveHit, Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
@@ -321,13 +321,39 @@ impl Scene {
     fn test(&self, ray: &ShearedRay, tmax: f32, slot: usize) -> f32 {
         let t = ray.intersect(&self.slots[slot], tmax);
         if self.any_masked && t < f32::INFINITY {
-            let tri = self.tri_of_slot(slot);
-            if let Some(cutoff) = self.cutoffs[self.tris[tri].material as usize] {
-                let b = ray.barycentrics(&self.slots[slot]);
-                // glTF 2.0 §3.9.4: MASK renders alpha ≥ cutoff, discards the rest.
-                if self.base_color_at(tri, b).w < cutoff {
-                    return f32::INFINITY;
-                }
+            self.alpha_test(ray, slot, t)
+        } else {
+            t
+        }
+    }
+
+    /// [`Scene::test`] of the slots of a leaf packet in order, keeping the
+    /// first smallest distance (the alpha-masked path).
+    fn test_slots(&self, ray: &ShearedRay, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
+        let (mut tmax, mut best) = (tmax, None);
+        for slot in leaf.first as usize..(leaf.first + leaf.count) as usize {
+            // `test` returns t ≤ tmax or ∞: the first slot hit, then closer ones.
+            let t = self.test(ray, tmax, slot);
+            if t.is_finite() && (best.is_none() || t < tmax) {
+                tmax = t;
+                best = Some((slot, t));
+            }
+        }
+        best
+    }
+
+    /// The alpha mask of a hit at `t` on `slot`: `t`, or ∞ when cut out. Kept
+    /// out of line (rare, and large): the triangle test stays small enough to
+    /// be inlined into the traversal loop.
+    #[cold]
+    #[inline(never)]
+    fn alpha_test(&self, ray: &ShearedRay, slot: usize, t: f32) -> f32 {
+        let tri = self.tri_of_slot(slot);
+        if let Some(cutoff) = self.cutoffs[self.tris[tri].material as usize] {
+            let b = ray.barycentrics(&self.slots[slot]);
+            // glTF 2.0 §3.9.4: MASK renders alpha ≥ cutoff, discards the rest.
+            if self.base_color_at(tri, b).w < cutoff {
+                return f32::INFINITY;
             }
         }
         t
@@ -351,9 +377,7 @@ impl Scene {
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let r = self.to_bvh(ray);
         let sheared = ShearedRay::new(&r);
-        let (slot, t) = self
-            .accel
-            .closest(&r, |tmax, slot| self.test(&sheared, tmax, slot))?;
+        let (slot, t) = self.accel.closest(&r, &mut Tester::new(self, &sheared))?;
         Some(self.make_hit(&r, &sheared, slot, t))
     }
 
@@ -363,9 +387,7 @@ impl Scene {
     pub fn intersect_primitive(&self, ray: &Ray) -> Option<PrimitiveHit> {
         let r = self.to_bvh(ray);
         let sheared = ShearedRay::new(&r);
-        let (slot, t) = self
-            .accel
-            .closest(&r, |tmax, slot| self.test(&sheared, tmax, slot))?;
+        let (slot, t) = self.accel.closest(&r, &mut Tester::new(self, &sheared))?;
         Some(PrimitiveHit {
             t: t / self.scale,
             barycentrics: sheared.barycentrics(&self.slots[slot]),
@@ -382,8 +404,7 @@ impl Scene {
         }
         let ray = self.to_bvh(&Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max));
         let sheared = ShearedRay::new(&ray);
-        self.accel
-            .any(&ray, |tmax, slot| self.test(&sheared, tmax, slot))
+        self.accel.any(&ray, &mut Tester::new(self, &sheared))
     }
 
     /// Closest hit by testing every triangle: the oracle for BVH tests.
@@ -673,4 +694,32 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
         }
     };
     Vec3::new(of(p.x, n.x), of(p.y, n.y), of(p.z, n.z))
+}
+
+/// The primitive tests of one ray, for the traversal.
+struct Tester<'a> {
+    scene: &'a Scene,
+    ray: &'a ShearedRay,
+}
+
+impl<'a> Tester<'a> {
+    fn new(scene: &'a Scene, ray: &'a ShearedRay) -> Self {
+        Tester { scene, ray }
+    }
+}
+
+impl Primitives for Tester<'_> {
+    #[inline(always)]
+    fn slot(&mut self, tmax: f32, slot: usize) -> f32 {
+        self.scene.test(self.ray, tmax, slot)
+    }
+
+    #[inline(always)]
+    fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
+        if self.scene.any_masked {
+            self.scene.test_slots(self.ray, tmax, leaf)
+        } else {
+            self.ray.intersect4(leaf, tmax)
+        }
+    }
 }

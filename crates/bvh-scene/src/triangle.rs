@@ -10,7 +10,7 @@
 //! obvhs leaked through edges of closed meshes (PERF.md: 3 rays per 10⁶ on a
 //! 1 M-triangle sphere).
 
-use glam::{Vec2, Vec3A, Vec3Swizzles};
+use glam::{Vec2, Vec3A, Vec3Swizzles, Vec4};
 
 use crate::Ray;
 
@@ -143,3 +143,143 @@ impl ShearedRay {
         Vec2::new(uvw.y, uvw.z) / det
     }
 }
+
+/// Four triangles in SIMD lanes, for one BVH leaf (at most 3 primitives in the
+/// CWBVH, so one packet per leaf): `p[a][v]` holds coordinate `a` of vertex `v`
+/// of the four triangles. Lanes `count..4` repeat lane 0 and are masked off.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+pub(crate) struct Tri4 {
+    /// The BVH slot of lane 0; lane `l` is slot `first + l`.
+    pub(crate) first: u32,
+    /// Triangles in the packet, 1–4.
+    pub(crate) count: u32,
+    // The header first: a single triangle's 48 bytes share its cache line.
+    p: [[Vec4; 3]; 3],
+}
+
+impl Tri4 {
+    /// The packet of `tris` (1 to 4 triangles), the first at slot `first`.
+    /// A single triangle is stored as its [`SoaTriangle`] in `p[0]` (the scalar
+    /// test, whose lanes are the three vertices, is cheaper than a packet
+    /// with three idle lanes).
+    pub(crate) fn new(tris: &[SoaTriangle], first: u32) -> Self {
+        debug_assert!((1..=4).contains(&tris.len()));
+        let p = if let [single] = tris {
+            let mut p = [[Vec4::ZERO; 3]; 3];
+            p[0] = single.p.map(|v| v.extend(0.0));
+            p
+        } else {
+            let lane = |l: usize| &tris[if l < tris.len() { l } else { 0 }];
+            std::array::from_fn(|a| {
+                std::array::from_fn(|v| {
+                    Vec4::from_array(std::array::from_fn(|l| lane(l).p[a].to_array()[v]))
+                })
+            })
+        };
+        Tri4 {
+            first,
+            count: tris.len() as u32,
+            p,
+        }
+    }
+
+    /// The triangle of a single-triangle packet.
+    #[inline(always)]
+    fn single(&self) -> SoaTriangle {
+        SoaTriangle {
+            p: self.p[0].map(Vec3A::from_vec4),
+        }
+    }
+
+    /// Lane `l` as a single triangle.
+    fn lane(&self, l: usize) -> SoaTriangle {
+        if self.count == 1 {
+            return self.single();
+        }
+        SoaTriangle {
+            p: self
+                .p
+                .map(|v| Vec3A::new(v[0].to_array()[l], v[1].to_array()[l], v[2].to_array()[l])),
+        }
+    }
+}
+
+impl ShearedRay {
+    /// [`ShearedRay::intersect`] of the four lanes at once: the closest lane
+    /// within `[tmin, tmax]` (the lowest among equal distances, as the scalar
+    /// test in slot order finds) as (slot, t). Every lane performs the scalar
+    /// test's operations in the same order (sheared vertices, edge functions
+    /// `(U, V, W)`, `det = (U + V) + W`, `T = (U·Az + V·Bz) + W·Cz` with z scaled
+    /// by 1/dz), so the distances are bit-identical to it; a packet in which an
+    /// edge function rounds to zero takes the scalar path, lane by lane, for
+    /// its double-precision recomputation (Woop et al. §3.3).
+    #[inline(always)]
+    pub(crate) fn intersect4(&self, tri: &Tri4, tmax: f32) -> Option<(usize, f32)> {
+        if tri.count == 1 {
+            let t = self.intersect(&tri.single(), tmax);
+            return t.is_finite().then_some((tri.first as usize, t));
+        }
+        let [kx, ky, kz] = self.k;
+        let o = self.o.map(Vec4::splat);
+        let s = self.s.map(Vec4::splat);
+        let (px, py, pz) = (&tri.p[kx], &tri.p[ky], &tri.p[kz]);
+        let z = [pz[0] - o[2], pz[1] - o[2], pz[2] - o[2]];
+        let x: [Vec4; 3] = std::array::from_fn(|v| px[v] - o[0] - s[0] * z[v]);
+        let y: [Vec4; 3] = std::array::from_fn(|v| py[v] - o[1] - s[1] * z[v]);
+        // U = Cx·By − Cy·Bx, V = Ax·Cy − Ay·Cx, W = Bx·Ay − By·Ax (Woop et al. eq. 6).
+        let u = x[2] * y[1] - y[2] * x[1];
+        let v = x[0] * y[2] - y[0] * x[2];
+        let w = x[1] * y[0] - y[1] * x[0];
+        let valid = LANES_BELOW[tri.count as usize & 7];
+        let zero = Vec4::ZERO;
+        let any_zero = u.cmpeq(zero) | v.cmpeq(zero) | w.cmpeq(zero);
+        if (any_zero.bitmask() & valid) != 0 {
+            return self.intersect4_by_lane(tri, tmax);
+        }
+        let neg = u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero);
+        let pos = u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero);
+        let det = (u + v) + w;
+        let inside = !(neg.bitmask() & pos.bitmask()) & !det.cmpeq(zero).bitmask() & valid;
+        if inside == 0 {
+            return None;
+        }
+        let t = ((u * (z[0] * s[2]) + v * (z[1] * s[2])) + w * (z[2] * s[2])) / det;
+        let ok = inside
+            & t.cmpge(Vec4::splat(self.tmin)).bitmask()
+            & t.cmple(Vec4::splat(tmax)).bitmask();
+        if ok == 0 {
+            return None;
+        }
+        let ts = t.to_array();
+        let mut best = ok.trailing_zeros() as usize;
+        let mut rest = ok & (ok - 1);
+        while rest != 0 {
+            let l = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            if ts[l] < ts[best] {
+                best = l;
+            }
+        }
+        Some((tri.first as usize + best, ts[best]))
+    }
+
+    /// The scalar test on each lane in order, keeping the first smallest distance.
+    #[cold]
+    fn intersect4_by_lane(&self, tri: &Tri4, tmax: f32) -> Option<(usize, f32)> {
+        let mut best = None;
+        let mut tmax = tmax;
+        for l in 0..tri.count as usize {
+            // `intersect` returns t ≤ tmax or ∞: the first lane hit, then closer ones.
+            let t = self.intersect(&tri.lane(l), tmax);
+            if t.is_finite() && (best.is_none() || t < tmax) {
+                tmax = t;
+                best = Some((tri.first as usize + l, t));
+            }
+        }
+        best
+    }
+}
+
+/// `LANES_BELOW[n]`: the lane mask of lanes `0..n` (`n` ≤ 4; larger entries unused).
+const LANES_BELOW: [u32; 8] = [0b0000, 0b0001, 0b0011, 0b0111, 0b1111, 0, 0, 0];
