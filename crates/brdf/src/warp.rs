@@ -66,13 +66,27 @@ pub fn sample_concentric_disk(u: Vec2) -> Vec2 {
     if o == Vec2::ZERO {
         return Vec2::ZERO;
     }
-    let (r, theta) = if o.x.abs() > o.y.abs() {
-        (o.x, FRAC_PI_4 * (o.y / o.x))
+    // θ = φ (first case) or π/2 − φ (second), with φ ∈ [−π/4, π/4]; so
+    // (cos θ, sin θ) = (cos φ, sin φ) or (sin φ, cos φ), and only the small
+    // angle φ goes through `sin_cos_quarter`.
+    if o.x.abs() > o.y.abs() {
+        let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.y / o.x));
+        o.x * Vec2::new(c, s)
     } else {
-        (o.y, FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y))
-    };
-    let (s, c) = theta.sin_cos();
-    r * Vec2::new(c, s)
+        let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.x / o.y));
+        o.y * Vec2::new(s, c)
+    }
+}
+
+/// `(sin x, cos x)` for `|x| ≤ π/4` by the minimax polynomials of Cephes'
+/// `sinf`/`cosf` on that interval (S. L. Moshier, Cephes Math Library 2.2,
+/// `sinf.c`), without the range reduction and the libm call: relative error
+/// below 2·10⁻⁷ there (tested against f64 `sin_cos`).
+fn sin_cos_quarter(x: f32) -> (f32, f32) {
+    let z = x * x;
+    let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * x + x;
+    let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    (s, c)
 }
 
 /// Inverse of [`sample_concentric_disk`] (pbrt-v4 `InvertUniformDiskConcentric`).
@@ -316,6 +330,21 @@ mod tests {
             let b = sample_uniform_triangle(u);
             assert!(b.min_element() >= 0.0 && (b.element_sum() - 1.0).abs() < 1e-6);
             assert!(close(invert_uniform_triangle(b), u), "triangle {u}");
+        }
+    }
+
+    /// The polynomial sine and cosine on `[−π/4, π/4]` (a dense grid and both
+    /// ends) are within 2·10⁻⁷ relative (a few f32 ulps) of f64 `sin_cos`.
+    #[test]
+    fn quarter_sin_cos_is_accurate() {
+        let n = 100_000;
+        for k in 0..=n {
+            let x = (-1.0 + 2.0 * k as f32 / n as f32) * FRAC_PI_4;
+            let (s, c) = sin_cos_quarter(x);
+            let (s64, c64) = f64::from(x).sin_cos();
+            let rel = |a: f32, b: f64| ((f64::from(a) - b) / b.abs().max(1e-30)).abs();
+            assert!(x == 0.0 || rel(s, s64) < 2e-7, "sin {x}: {s} vs {s64}");
+            assert!(rel(c, c64) < 2e-7, "cos {x}: {c} vs {c64}");
         }
     }
 

@@ -200,6 +200,7 @@ impl PixelSobol {
     }
 
     /// The seeds of the current dimension; advances the dimension.
+    #[inline]
     fn dimension_seeds(&mut self) -> [u32; 3] {
         let d = self.dimension;
         self.dimension = d.wrapping_add(1);
@@ -207,6 +208,15 @@ impl PixelSobol {
         if let Some(s) = self.seeds.get(di) {
             return *s;
         }
+        self.uncached_seeds(d)
+    }
+
+    /// [`Self::dimension_seeds`] of a dimension not in the cache yet (the
+    /// pixel's first sample, or past [`MAX_CACHED_DIMENSIONS`]).
+    #[cold]
+    #[inline(never)]
+    fn uncached_seeds(&mut self, d: u32) -> [u32; 3] {
+        let di = d as usize;
         let s = self.hash_seeds(d);
         // Dimensions are drawn in order from 0, so `di == seeds.len()` here.
         if di == self.seeds.len() && di < MAX_CACHED_DIMENSIONS {
@@ -229,6 +239,7 @@ impl Sampler for PixelSobol {
     }
 
     // brdf: x = nested_uniform_scramble(i.reverse_bits(), s_x) = reverse(lk(i, s_x)).
+    #[inline]
     fn next_1d(&mut self) -> f32 {
         let [s_index, s_x, _] = self.dimension_seeds();
         let i = self.shuffled_index(s_index);
@@ -236,6 +247,7 @@ impl Sampler for PixelSobol {
     }
 
     // brdf: y = nested_uniform_scramble(sobol_dim1(i), s_y) = reverse(lk(reverse(sobol_dim1(i)), s_y)).
+    #[inline]
     fn next_2d(&mut self) -> Vec2 {
         let [s_index, s_x, s_y] = self.dimension_seeds();
         let i = self.shuffled_index(s_index);
