@@ -450,15 +450,34 @@ impl WideBvh {
                 let node = &self.nodes[current.0 as usize];
                 let (mask, near) = T::test(node, &node_ray, tmax);
                 if mask != 0 {
-                    if mask & (mask - 1) == 0 {
+                    // Child indices are below 8 (`& 7`: no bounds checks).
+                    let first = mask.trailing_zeros() as usize & 7;
+                    let rest = mask & (mask - 1);
+                    if rest == 0 {
                         // One child hit: descend without touching the stack.
-                        current = node.children[mask.trailing_zeros() as usize];
+                        current = node.children[first];
+                        continue;
+                    }
+                    if rest & (rest - 1) == 0 {
+                        // Two: descend into the nearer, push the other.
+                        let second = rest.trailing_zeros() as usize & 7;
+                        let (a, b) = if query == Query::Closest && near[second] < near[first] {
+                            (second, first)
+                        } else {
+                            (first, second)
+                        };
+                        stack[sp].write(Entry {
+                            child: node.children[b],
+                            t: near[b],
+                        });
+                        sp += 1;
+                        current = node.children[a];
                         continue;
                     }
                     let base = sp;
                     let mut m = mask;
                     while m != 0 {
-                        let c = m.trailing_zeros() as usize;
+                        let c = m.trailing_zeros() as usize & 7;
                         m &= m - 1;
                         let e = Entry {
                             child: node.children[c],
@@ -469,7 +488,7 @@ impl WideBvh {
                     }
                     if query == Query::Closest {
                         // Insertion sort of the new entries, farthest first, so
-                        // the nearest is popped first (2–8 entries).
+                        // the nearest is popped first (3–8 entries).
                         for i in base + 1..sp {
                             // SAFETY: entries base..sp were written just above.
                             let e = unsafe { stack[i].assume_init() };
