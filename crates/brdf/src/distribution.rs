@@ -121,6 +121,7 @@ impl Distribution1D {
 
     /// [`sample_discrete`](Self::sample_discrete)'s `(index, u_remapped)` without
     /// the pmf, for callers that keep their own table of per-bin constants.
+    #[inline]
     pub fn sample_index(&self, u: f32) -> (usize, f32) {
         let i = self.find_interval(u);
         let width = self.cdf[i + 1] - self.cdf[i];

@@ -21,6 +21,7 @@ impl Lambert {
 }
 
 impl Bsdf for Lambert {
+    #[inline]
     fn eval(&self, wo: Vec3, wi: Vec3) -> Vec3 {
         // LECTURE.md "Lambert": R = ρ/π.
         if same_upper_hemisphere(wo, wi) {
@@ -30,6 +31,7 @@ impl Bsdf for Lambert {
         }
     }
 
+    #[inline]
     fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         if same_upper_hemisphere(wo, wi) {
             warp::cosine_hemisphere_pdf(wi.z)
@@ -38,6 +40,7 @@ impl Bsdf for Lambert {
         }
     }
 
+    #[inline]
     fn sample(&self, wo: Vec3, _uc: f32, u: Vec2) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;

@@ -136,6 +136,7 @@ pub enum Material {
 }
 
 impl Bsdf for Material {
+    #[inline]
     fn eval(&self, wo: Vec3, wi: Vec3) -> Vec3 {
         match self {
             Material::Lambert(m) => m.eval(wo, wi),
@@ -144,6 +145,7 @@ impl Bsdf for Material {
             Material::Mix(m) => m.eval(wo, wi),
         }
     }
+    #[inline]
     fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         match self {
             Material::Lambert(m) => m.pdf(wo, wi),
@@ -152,6 +154,7 @@ impl Bsdf for Material {
             Material::Mix(m) => m.pdf(wo, wi),
         }
     }
+    #[inline]
     fn sample(&self, wo: Vec3, uc: f32, u: Vec2) -> Option<BsdfSample> {
         match self {
             Material::Lambert(m) => m.sample(wo, uc, u),

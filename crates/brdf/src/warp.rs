@@ -61,6 +61,7 @@ pub fn invert_uniform_sphere(w: Vec3) -> Vec2 {
 
 /// Shirley & Chiu 1997 concentric map of `[0,1)²` onto the unit disk (area preserving
 /// up to the constant π, low distortion).
+#[inline]
 pub fn sample_concentric_disk(u: Vec2) -> Vec2 {
     let o = 2.0 * u - Vec2::ONE;
     if o == Vec2::ZERO {
@@ -82,6 +83,7 @@ pub fn sample_concentric_disk(u: Vec2) -> Vec2 {
 /// `sinf`/`cosf` on that interval (S. L. Moshier, Cephes Math Library 2.2,
 /// `sinf.c`), without the range reduction and the libm call: relative error
 /// below 2·10⁻⁷ there (tested against f64 `sin_cos`).
+#[inline]
 fn sin_cos_quarter(x: f32) -> (f32, f32) {
     let z = x * x;
     let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * x + x;
@@ -111,6 +113,7 @@ pub fn invert_concentric_disk(p: Vec2) -> Vec2 {
 
 /// Cosine-weighted hemisphere by Malley's method: lift the concentric disk point to
 /// the hemisphere. pdf `cos θ / π`.
+#[inline]
 pub fn sample_cosine_hemisphere(u: Vec2) -> Vec3 {
     let d = sample_concentric_disk(u);
     // max(0): |d|² can round above 1 at the disk's rim.
@@ -119,6 +122,7 @@ pub fn sample_cosine_hemisphere(u: Vec2) -> Vec3 {
 }
 
 /// `cos θ / π` for `cos θ > 0`, else 0.
+#[inline]
 pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
     cos_theta.max(0.0) * FRAC_1_PI
 }
@@ -228,6 +232,7 @@ pub fn sample_uniform_triangle(u: Vec2) -> Vec3 {
 /// affinely onto half of the triangle with Jacobian `|∂(b₀,b₁)/∂u| = 1/2`, the
 /// `(b₀, b₁)` triangle's area, so the point has density `1/area` per unit area. No
 /// square root, and neighbouring `u` stay neighbours (stratified `u` stay stratified).
+#[inline]
 pub fn sample_uniform_triangle_low_distortion(u: Vec2) -> Vec3 {
     let (b0, b1) = if u.x < u.y {
         let b0 = 0.5 * u.x;

@@ -191,6 +191,9 @@ pub fn surface_material(scene: &Scene, hit: &Hit) -> SurfaceMaterial {
 #[derive(Clone, Debug)]
 pub struct MaterialTable {
     entries: Vec<MaterialEntry>,
+    /// Per material: its emissive factor is not zero. `Scene::emission` is
+    /// exactly zero for every hit on any other material, so a caller may skip it.
+    may_emit: Vec<bool>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -225,7 +228,21 @@ impl MaterialTable {
                 }
             })
             .collect();
-        MaterialTable { entries }
+        let may_emit = scene
+            .materials
+            .iter()
+            .map(|m| m.emissive != Vec3::ZERO)
+            .collect();
+        MaterialTable { entries, may_emit }
+    }
+
+    /// `false` only when `Scene::emission` is zero at every hit on `material`
+    /// (its emissive factor is zero); `true` for an unknown index.
+    pub fn may_emit(&self, material: u32) -> bool {
+        self.may_emit
+            .get(material as usize)
+            .copied()
+            .unwrap_or(true)
     }
 
     /// `surface_material(scene, hit).bsdf`, borrowed from the table where it

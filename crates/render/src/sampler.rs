@@ -251,10 +251,12 @@ impl Sampler for PixelSobol {
     fn next_2d(&mut self) -> Vec2 {
         let [s_index, s_x, s_y] = self.dimension_seeds();
         let i = self.shuffled_index(s_index);
-        Vec2::new(
-            to_unit_f32(laine_karras(i, s_x).reverse_bits()),
-            to_unit_f32(laine_karras(sobol_dim1_reversed(i), s_y).reverse_bits()),
-        )
+        // Both coordinates' reversals in one 64-bit reversal: reversing
+        // `hi << 32 | lo` gives `reverse(lo) << 32 | reverse(hi)`.
+        let x = laine_karras(i, s_x);
+        let y = laine_karras(sobol_dim1_reversed(i), s_y);
+        let r = (u64::from(y) << 32 | u64::from(x)).reverse_bits();
+        Vec2::new(to_unit_f32((r >> 32) as u32), to_unit_f32(r as u32))
     }
 }
 

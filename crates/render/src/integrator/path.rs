@@ -72,7 +72,11 @@ pub(super) fn li<S: SkipSampler>(
             first = Some(first_hit_aovs(Vec3::ZERO, &hit, bsdf.albedo()));
         }
         // Emission found by the camera ray or by BSDF sampling.
-        let le = ctx.scene.emission(&hit);
+        let le = if ctx.materials.may_emit(hit.material) {
+            ctx.scene.emission(&hit)
+        } else {
+            Vec3::ZERO
+        };
         if le.max_element() > 0.0 {
             let w = match (prev, ctx.lights.area_index(hit.primitive)) {
                 (Some((p_prev, bsdf_pdf)), Some(light)) => {
