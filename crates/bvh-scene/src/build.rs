@@ -189,7 +189,11 @@ fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
 pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> CwBvh {
     let config = params(preset);
     let bvh2 = ploc_bvh2(triangles, &config);
-    convert::bvh2_to_cwbvh(&bvh2, config.max_prims_per_leaf.clamp(1, 3))
+    convert::bvh2_to_cwbvh(
+        &bvh2,
+        config.max_prims_per_leaf.clamp(1, 3),
+        convert::LeafCost::PACKET,
+    )
 }
 
 /// The binary BVH of `triangles` with leaves collapsed by SAH.
@@ -232,7 +236,8 @@ mod convert {
     use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
     /// Cost of a primitive relative to a node, as in obvhs.
-    const PRIM_COST: f32 = 0.3;
+    #[cfg(test)]
+    pub(crate) const PRIM_COST: f32 = 0.3;
     /// 1/255: 8-bit child box quantization.
     const DENOM: f32 = 1.0 / 255.0;
     const LEAF: u8 = 0;
@@ -267,6 +272,7 @@ mod convert {
         /// fork/join orders them).
         decisions: Vec<AtomicU64>,
         max_prims: u32,
+        leaf_cost: LeafCost,
         directions: [Vec3A; 8],
     }
 
@@ -276,7 +282,48 @@ mod convert {
         prims: Vec<u32>,
     }
 
-    pub(super) fn bvh2_to_cwbvh(bvh2: &Bvh2, max_prims_per_leaf: u32) -> CwBvh {
+    /// The SAH cost of a leaf of `n` primitives per unit of box half-area,
+    /// relative to the cost of an 8-wide node visit (1).
+    #[derive(Clone, Copy, Debug)]
+    pub(crate) enum LeafCost {
+        /// `c` per primitive: obvhs' model (c = 0.3), what its converter optimizes.
+        #[cfg(test)]
+        PerPrimitive(f32),
+        /// `single` for one triangle (the scalar test), `packet` per 4-wide
+        /// test of up to 3 triangles (the `Tri4` leaves of `bvh.rs`).
+        Packets { single: f32, packet: f32 },
+    }
+
+    impl LeafCost {
+        /// The traversal of `bvh.rs`, measured with callgrind on the bunny's
+        /// rays: a node visit (AVX test, ordering, stack) ≈ 90 instructions, a
+        /// scalar leaf ≈ 45, a packet leaf ≈ 65. Against obvhs' 0.3 per
+        /// primitive it cut the bunny's nodes 7,126 → 6,640 and its traversal
+        /// instructions by 1 % (primary and random rays); (0.6, 0.65) gave the
+        /// same: the tree is not sensitive to these weights.
+        pub(crate) const PACKET: LeafCost = LeafCost::Packets {
+            single: 0.5,
+            packet: 0.72,
+        };
+
+        fn of(self, n: u32) -> f32 {
+            match self {
+                #[cfg(test)]
+                LeafCost::PerPrimitive(c) => n as f32 * c,
+                LeafCost::Packets { single, packet } => match n {
+                    0 => 0.0,
+                    1 => single,
+                    n => packet * n.div_ceil(3) as f32,
+                },
+            }
+        }
+    }
+
+    pub(super) fn bvh2_to_cwbvh(
+        bvh2: &Bvh2,
+        max_prims_per_leaf: u32,
+        leaf_cost: LeafCost,
+    ) -> CwBvh {
         if bvh2.nodes.is_empty() {
             return CwBvh::default();
         }
@@ -293,6 +340,7 @@ mod convert {
             primitive_indices: &bvh2.primitive_indices,
             decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
             max_prims: max_prims_per_leaf,
+            leaf_cost,
             directions,
         };
         conv.cost(0, 0);
@@ -320,7 +368,7 @@ mod convert {
                 // All seven decisions LEAF (= 0): the stored zero already says so.
                 self.decisions[id].store(0, Ordering::Relaxed);
                 return (
-                    [half_area * node.prim_count as f32 * PRIM_COST; 7],
+                    [half_area * self.leaf_cost.of(node.prim_count); 7],
                     node.prim_count,
                 );
             }
@@ -334,7 +382,7 @@ mod convert {
             let mut costs = [0.0f32; 7];
             let mut decisions = [0u8; 7];
             let cost_leaf = if n <= self.max_prims {
-                (n as f32) * half_area * PRIM_COST
+                half_area * self.leaf_cost.of(n)
             } else {
                 f32::INFINITY
             };
@@ -611,7 +659,11 @@ mod tests {
             for preset in [BuildPreset::Fastest, BuildPreset::Medium, BuildPreset::Slow] {
                 let bvh2 = ploc_bvh2(&tris, &params(preset));
                 for max_prims in 1..=3 {
-                    let ours = convert::bvh2_to_cwbvh(&bvh2, max_prims);
+                    let ours = convert::bvh2_to_cwbvh(
+                        &bvh2,
+                        max_prims,
+                        convert::LeafCost::PerPrimitive(convert::PRIM_COST),
+                    );
                     let theirs = bvh2_to_cwbvh(&bvh2, max_prims, true, false);
                     let what = format!("{} tris, {preset:?}, ≤ {max_prims}", tris.len());
                     assert_eq!(ours.nodes.len(), theirs.nodes.len(), "{what}");
@@ -622,7 +674,7 @@ mod tests {
                 }
             }
         }
-        let empty = convert::bvh2_to_cwbvh(&Bvh2::default(), 3);
+        let empty = convert::bvh2_to_cwbvh(&Bvh2::default(), 3, convert::LeafCost::PACKET);
         assert!(empty.nodes.is_empty() && empty.primitive_indices.is_empty());
     }
 }
