@@ -191,7 +191,7 @@ impl NodeRay {
 /// their entry distances. Every implementation performs the same IEEE
 /// operations in the same order (no FMA), so all give bit-identical results and
 /// the image does not depend on the CPU's vector width.
-trait NodeTest {
+pub(crate) trait NodeTest {
     fn test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]);
 }
 
@@ -371,64 +371,60 @@ impl WideBvh {
         }
     }
 
-    /// Closest hit: `f(tmax, slot)` returns the distance to the slot's primitive
-    /// or ∞; returns (slot, t) of the closest below `ray.tmax`.
-    #[inline(always)]
+    /// Closest hit with the detected node test (the tests switch `isa`).
+    #[cfg(test)]
     fn closest<P: Primitives>(&self, ray: &Ray, p: &mut P) -> Option<(usize, f32)> {
-        self.run(Query::Closest, ray, p)
+        match self.isa {
+            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx => unsafe { self.run_avx(Query::Closest, ray, p) },
+            Isa::Portable => self.run::<Portable, P>(Query::Closest, ray, p),
+        }
     }
 
-    /// Any hit: `true` as soon as `f` returns a distance below `ray.tmax`.
-    #[inline(always)]
+    /// Any hit with the detected node test (the tests switch `isa`).
+    #[cfg(test)]
     fn any<P: Primitives>(&self, ray: &Ray, p: &mut P) -> bool {
-        self.run(Query::Any, ray, p).is_some()
+        match self.isa {
+            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx => unsafe { self.run_avx(Query::Any, ray, p) }.is_some(),
+            Isa::Portable => self.run::<Portable, P>(Query::Any, ray, p).is_some(),
+        }
     }
 
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(all(test, target_arch = "x86_64"))]
+    #[target_feature(enable = "avx")]
+    unsafe fn run_avx<P: Primitives>(
+        &self,
+        query: Query,
+        ray: &Ray,
+        p: &mut P,
+    ) -> Option<(usize, f32)> {
+        self.run::<Avx, P>(query, ray, p)
+    }
+
+    /// A traversal with node test `T`: (slot, t) of the closest hit, or of the
+    /// first hit found for [`Query::Any`].
     #[inline(always)]
-    fn run<P: Primitives>(&self, query: Query, ray: &Ray, f: &mut P) -> Option<(usize, f32)> {
+    fn run<T: NodeTest, P: Primitives>(
+        &self,
+        query: Query,
+        ray: &Ray,
+        p: &mut P,
+    ) -> Option<(usize, f32)> {
         if self.nodes.is_empty() {
             return None;
         }
         if self.stack_len <= STACK {
             let mut stack = [const { MaybeUninit::<Entry>::uninit() }; STACK];
-            self.dispatch(query, ray, f, &mut stack)
+            self.traverse::<T, P>(query, ray, p, &mut stack)
         } else {
             let mut stack = vec![MaybeUninit::<Entry>::uninit(); self.stack_len];
-            self.dispatch(query, ray, f, &mut stack)
+            self.traverse::<T, P>(query, ray, p, &mut stack)
         }
-    }
-
-    #[inline(always)]
-    fn dispatch<P: Primitives>(
-        &self,
-        query: Query,
-        ray: &Ray,
-        f: &mut P,
-        stack: &mut [MaybeUninit<Entry>],
-    ) -> Option<(usize, f32)> {
-        match self.isa {
-            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx => unsafe { self.traverse_avx(query, ray, f, stack) },
-            Isa::Portable => self.traverse::<Portable, P>(query, ray, f, stack),
-        }
-    }
-
-    /// [`WideBvh::traverse`] compiled with AVX enabled (the node test and the
-    /// caller's primitive test are inlined into it).
-    ///
-    /// # Safety
-    /// The CPU must support AVX.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn traverse_avx<P: Primitives>(
-        &self,
-        query: Query,
-        ray: &Ray,
-        f: &mut P,
-        stack: &mut [MaybeUninit<Entry>],
-    ) -> Option<(usize, f32)> {
-        self.traverse::<Avx, P>(query, ray, f, stack)
     }
 
     /// The traversal loop over a stack of at least `self.stack_len` entries.
@@ -576,17 +572,35 @@ impl Accel {
 
     pub(crate) fn memory_bytes(&self) -> usize {
         match self {
-            Accel::Wide(b) => b.nodes.capacity() * size_of::<WideNode>(),
+            Accel::Wide(b) => {
+                b.nodes.capacity() * size_of::<WideNode>() + b.leaves.capacity() * size_of::<Tri4>()
+            }
             Accel::Bin(b) => b.nodes.capacity() * size_of::<obvhs::bvh2::node::Bvh2Node>(),
         }
     }
 
-    /// Closest hit below `ray.tmax`: `f(tmax, slot)` is the distance to the slot's
-    /// primitive (∞ for none) given the current closest distance; (slot, t).
-    #[inline]
-    pub(crate) fn closest<P: Primitives>(&self, ray: &Ray, p: &mut P) -> Option<(usize, f32)> {
+    /// Runs `job` with the node test this CPU supports compiled into it: the
+    /// whole query (ray setup, traversal, primitive tests, hit data) is one
+    /// function, so the vector-width choice costs one branch per query.
+    #[inline(always)]
+    pub(crate) fn dispatch<J: Job>(&self, job: J) -> J::Output {
         match self {
-            Accel::Wide(b) => b.closest(ray, p),
+            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
+            #[cfg(target_arch = "x86_64")]
+            Accel::Wide(b) if b.isa == Isa::Avx => unsafe { run_avx(self, job) },
+            _ => job.run::<Portable>(self),
+        }
+    }
+
+    /// Closest hit below `ray.tmax` with node test `T`: (slot, t).
+    #[inline(always)]
+    pub(crate) fn closest<T: NodeTest, P: Primitives>(
+        &self,
+        ray: &Ray,
+        p: &mut P,
+    ) -> Option<(usize, f32)> {
+        match self {
+            Accel::Wide(b) => b.run::<T, P>(Query::Closest, ray, p),
             Accel::Bin(b) => {
                 let mut hit = RayHit::none();
                 b.ray_traverse(*ray, &mut hit, |r, slot| p.slot(r.tmax, slot))
@@ -595,14 +609,30 @@ impl Accel {
         }
     }
 
-    /// `true` when some `f(tmax, slot)` is below `ray.tmax` (early out).
-    #[inline]
-    pub(crate) fn any<P: Primitives>(&self, ray: &Ray, p: &mut P) -> bool {
+    /// `true` when some primitive is hit below `ray.tmax` (early out), with node test `T`.
+    #[inline(always)]
+    pub(crate) fn any<T: NodeTest, P: Primitives>(&self, ray: &Ray, p: &mut P) -> bool {
         match self {
-            Accel::Wide(b) => b.any(ray, p),
+            Accel::Wide(b) => b.run::<T, P>(Query::Any, ray, p).is_some(),
             Accel::Bin(b) => !b.ray_traverse_miss(*ray, |r, slot| p.slot(r.tmax, slot)),
         }
     }
+}
+
+/// A ray query generic over the node test, for [`Accel::dispatch`].
+pub(crate) trait Job {
+    type Output;
+    fn run<T: NodeTest>(self, accel: &Accel) -> Self::Output;
+}
+
+/// [`Job::run`] compiled with AVX enabled.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn run_avx<J: Job>(accel: &Accel, job: J) -> J::Output {
+    job.run::<Avx>(accel)
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@ use std::time::Instant;
 use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 use obvhs::triangle::Triangle;
 
-use crate::bvh::{Accel, BvhLayout, Primitives};
+use crate::bvh::{Accel, BvhLayout, Job, NodeTest, Primitives};
 use crate::load::{self, Geometry, TriRecord};
 use crate::triangle::{ShearedRay, SoaTriangle, Tri4};
 use crate::{
@@ -375,24 +375,14 @@ impl Scene {
     /// fragments are skipped. Shading data (normals, uv) is computed for the
     /// closest hit only, after the traversal.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let r = self.to_bvh(ray);
-        let sheared = ShearedRay::new(&r);
-        let (slot, t) = self.accel.closest(&r, &mut Tester::new(self, &sheared))?;
-        Some(self.make_hit(&r, &sheared, slot, t))
+        self.accel.dispatch(Intersect(self, ray))
     }
 
     /// [`Scene::intersect`] without the shading data (normals, uv, material):
     /// the same closest hit, for ray-query benchmarks and users that shade
     /// themselves.
     pub fn intersect_primitive(&self, ray: &Ray) -> Option<PrimitiveHit> {
-        let r = self.to_bvh(ray);
-        let sheared = ShearedRay::new(&r);
-        let (slot, t) = self.accel.closest(&r, &mut Tester::new(self, &sheared))?;
-        Some(PrimitiveHit {
-            t: t / self.scale,
-            barycentrics: sheared.barycentrics(&self.slots[slot]),
-            primitive: self.tri_of_slot(slot) as u32,
-        })
+        self.accel.dispatch(IntersectPrimitive(self, ray))
     }
 
     /// `true` when anything blocks the segment from `origin` along unit `direction`
@@ -402,9 +392,8 @@ impl Scene {
         if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {
             return false;
         }
-        let ray = self.to_bvh(&Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max));
-        let sheared = ShearedRay::new(&ray);
-        self.accel.any(&ray, &mut Tester::new(self, &sheared))
+        let ray = Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max);
+        self.accel.dispatch(Occluded(self, ray))
     }
 
     /// Closest hit by testing every triangle: the oracle for BVH tests.
@@ -721,5 +710,60 @@ impl Primitives for Tester<'_> {
         } else {
             self.ray.intersect4(leaf, tmax)
         }
+    }
+}
+
+// The three ray queries, each run by [`Accel::dispatch`] with the node test
+// the CPU supports inlined into the whole query (ray setup, traversal,
+// primitive tests, hit data).
+
+/// [`Scene::intersect`].
+struct Intersect<'a>(&'a Scene, &'a Ray);
+
+impl Job for Intersect<'_> {
+    type Output = Option<Hit>;
+
+    #[inline(always)]
+    fn run<T: NodeTest>(self, accel: &Accel) -> Option<Hit> {
+        let Intersect(scene, ray) = self;
+        let r = scene.to_bvh(ray);
+        let sheared = ShearedRay::new(&r);
+        let (slot, t) = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
+        Some(scene.make_hit(&r, &sheared, slot, t))
+    }
+}
+
+/// [`Scene::intersect_primitive`].
+struct IntersectPrimitive<'a>(&'a Scene, &'a Ray);
+
+impl Job for IntersectPrimitive<'_> {
+    type Output = Option<PrimitiveHit>;
+
+    #[inline(always)]
+    fn run<T: NodeTest>(self, accel: &Accel) -> Option<PrimitiveHit> {
+        let IntersectPrimitive(scene, ray) = self;
+        let r = scene.to_bvh(ray);
+        let sheared = ShearedRay::new(&r);
+        let (slot, t) = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
+        Some(PrimitiveHit {
+            t: t / scene.scale,
+            barycentrics: sheared.barycentrics(&scene.slots[slot]),
+            primitive: scene.tri_of_slot(slot) as u32,
+        })
+    }
+}
+
+/// [`Scene::occluded`] (the ray already validated).
+struct Occluded<'a>(&'a Scene, Ray);
+
+impl Job for Occluded<'_> {
+    type Output = bool;
+
+    #[inline(always)]
+    fn run<T: NodeTest>(self, accel: &Accel) -> bool {
+        let Occluded(scene, ray) = self;
+        let r = scene.to_bvh(&ray);
+        let sheared = ShearedRay::new(&r);
+        accel.any::<T, _>(&r, &mut Tester::new(scene, &sheared))
     }
 }
