@@ -49,17 +49,26 @@
 //! once by `primitive_indices`; [`Scene::source_triangle`] maps back to the
 //! file's order (the peers' triangle soup, Embree's primitive ids).
 //!
-//! Traversal of the CWBVH: obvhs' `traverse!` macro (stack, nearest-first child
-//! order, leaf encoding) over our own nodes, whose eight child boxes are
-//! decompressed once to f32 (rounded outward) so the node test is plain SIMD
-//! arithmetic on `[tmin, tmax]` of the ray — no dequantization per visit and no
-//! 10⁻⁴ entry clamp (obvhs' test has both). Triangles: the watertight test of
-//! Woop, Benthin and Wald (2013) on a coordinate-major 48-byte layout; the hit's
-//! shading data is computed once, after the traversal; [`Scene::occluded`] stops
-//! at the first blocker. Measured with callgrind (instructions in
-//! `Scene::intersect`, 65,536 rays of the peers' sets): bunny random 126.8 M →
-//! 92.0 M, bunny primary 39.3 M → 34.2 M, 1 M-triangle sphere random 180.1 M →
-//! 142.0 M; all six peers ray sets agree with Embree (`check`: 0 bad).
+//! Traversal of the wide layout (`bvh.rs`, our own): the CWBVH's eight child
+//! boxes decompressed once to f32 (rounded outward) so the node test is plain
+//! SIMD arithmetic on `[tmin, tmax]` (no dequantization per visit, no 10⁻⁴ entry
+//! clamp), one AVX pass when the CPU has AVX (detected at run time; the binary
+//! stays portable) or two SSE/NEON halves, bit-identical; explicit child
+//! references; a stack of (child, entry distance) visited nearest first, one- and
+//! two-hit nodes without sorting, entries beyond the closest hit skipped on pop
+//! (Embree's single-ray scheme). Leaves of 2–3 triangles are 4-wide packets
+//! tested at once, single triangles the scalar test, both the watertight test of
+//! Woop, Benthin and Wald (2013) with the same operations in the same order.
+//! The whole query (ray setup, traversal, tests, hit data) is compiled once per
+//! vector width and chosen by one branch ([`Scene::intersect`],
+//! [`Scene::intersect_primitive`], [`Scene::occluded`], which stops at the first
+//! blocker). Measured with callgrind, instructions per ray of the peers' bunny
+//! random set (262,144 rays): 1,549 with obvhs' `traverse!` and our node test
+//! (`Scene::intersect`, shading data included) → 689 with this traversal, same
+//! query → 628 with `Scene::intersect_primitive` (no shading data, what Embree
+//! returns); primary set 499 (`intersect_primitive`). The Cornell box path tracer's
+//! traversal + triangle tests fell from 232 M to 144 M instructions at
+//! 128²×4 spp. All six peers ray sets agree with Embree (`check`: 0 bad).
 //!
 //! Robustness measures found by the brute-force tests: primitive boxes are
 //! padded by `8u·(C + D)` (grazing rays missed flat boxes), and the BVH lives in a
