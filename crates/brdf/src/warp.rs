@@ -218,39 +218,12 @@ pub fn invert_uniform_cone(w: Vec3, cos_max: f32) -> Vec2 {
 /// Uniform barycentrics `(b₀, b₁, b₂)` on a triangle: `b₀ = 1 − √u₀`, `b₁ = u₁ √u₀`
 /// (Turk 1990; pbrt-v3 `UniformSampleTriangle`). The point `b₀p₀ + b₁p₁ + b₂p₂` has
 /// density `1/area` per unit area.
+#[inline]
 pub fn sample_uniform_triangle(u: Vec2) -> Vec3 {
     let r = u.x.sqrt();
     let b0 = 1.0 - r;
     let b1 = u.y * r;
     Vec3::new(b0, b1, (1.0 - b0 - b1).max(0.0))
-}
-
-/// Uniform barycentrics `(b₀, b₁, b₂)` by Heitz's low-distortion square-to-triangle
-/// map (E. Heitz, "A Low-Distortion Map Between Triangle and Square", 2019; pbrt-v4
-/// `SampleUniformTriangle`): for `u₀ < u₁`, `b₀ = u₀/2`, `b₁ = u₁ − b₀`, else
-/// `b₁ = u₁/2`, `b₀ = u₀ − b₁`. Each half of the square (split by its diagonal) maps
-/// affinely onto half of the triangle with Jacobian `|∂(b₀,b₁)/∂u| = 1/2`, the
-/// `(b₀, b₁)` triangle's area, so the point has density `1/area` per unit area. No
-/// square root, and neighbouring `u` stay neighbours (stratified `u` stay stratified).
-#[inline]
-pub fn sample_uniform_triangle_low_distortion(u: Vec2) -> Vec3 {
-    let (b0, b1) = if u.x < u.y {
-        let b0 = 0.5 * u.x;
-        (b0, u.y - b0)
-    } else {
-        let b1 = 0.5 * u.y;
-        (u.x - b1, b1)
-    };
-    Vec3::new(b0, b1, (1.0 - b0 - b1).max(0.0))
-}
-
-/// Inverse of [`sample_uniform_triangle_low_distortion`].
-pub fn invert_uniform_triangle_low_distortion(b: Vec3) -> Vec2 {
-    if b.x < b.y {
-        Vec2::new(2.0 * b.x, b.y + b.x)
-    } else {
-        Vec2::new(b.x + b.y, 2.0 * b.y)
-    }
 }
 
 /// Inverse of [`sample_uniform_triangle`] (`b₀ = 1` maps to `u = (0, 0)`).
@@ -374,30 +347,6 @@ mod tests {
                 let h = sample_phong_lobe(10.0, u);
                 assert!(((wo + wi).normalize() - h).length() < 1e-4);
                 assert!(blinn_half_vector_pdf(wo, wi, 10.0) > 0.0);
-            }
-        }
-    }
-
-    /// The low-distortion map is uniform: it is a bijection from the square onto the
-    /// triangle (round trip through the inverse) whose Jacobian is the constant 1/2
-    /// (central differences of an affine map are exact up to f32 rounding; 1e-3
-    /// relative covers the rounding of `h = 1e-3` steps on values ≤ 1), so the
-    /// density of `(b₀, b₁)` is `1 / (1/2)` = 1/area everywhere.
-    #[test]
-    fn low_distortion_triangle_is_uniform() {
-        let h = 1.0e-3;
-        for u in grid() {
-            let b = sample_uniform_triangle_low_distortion(u);
-            assert!(b.min_element() >= 0.0 && (b.element_sum() - 1.0).abs() < 1e-6);
-            let back = invert_uniform_triangle_low_distortion(b);
-            assert!(close(back, u), "triangle {u} -> {b} -> {back}");
-            // Away from the diagonal u₀ = u₁, where the two affine pieces meet.
-            if (u.x - u.y).abs() > 4.0 * h && u.min_element() > h && u.max_element() < 1.0 - h {
-                let f = |v: Vec2| sample_uniform_triangle_low_distortion(v).truncate();
-                let dx = (f(u + Vec2::new(h, 0.0)) - f(u - Vec2::new(h, 0.0))) / (2.0 * h);
-                let dy = (f(u + Vec2::new(0.0, h)) - f(u - Vec2::new(0.0, h))) / (2.0 * h);
-                let det = (dx.x * dy.y - dx.y * dy.x).abs();
-                assert!((det - 0.5).abs() < 1e-3, "Jacobian {det} at {u}");
             }
         }
     }
