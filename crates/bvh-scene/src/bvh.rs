@@ -427,6 +427,31 @@ impl WideBvh {
         }
     }
 
+    /// Starts loading a child pushed on the stack (a node's 4 cache lines, a
+    /// packet's 3), so that it is in cache when popped: incoherent rays wait on
+    /// memory at every level otherwise.
+    #[inline(always)]
+    fn prefetch(&self, child: ChildRef) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            let (base, bytes) = if child.is_leaf() {
+                let p = self.leaves.as_ptr().wrapping_add(child.packet());
+                (p.cast::<i8>(), size_of::<Tri4>())
+            } else {
+                let p = self.nodes.as_ptr().wrapping_add(child.0 as usize);
+                (p.cast::<i8>(), size_of::<WideNode>())
+            };
+            for line in (0..bytes).step_by(64) {
+                // SAFETY: a prefetch never faults, whatever the address (and
+                // these are within the arrays); SSE is part of x86-64.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(line)) };
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = child;
+    }
+
     /// The traversal loop over a stack of at least `self.stack_len` entries.
     #[inline(always)]
     fn traverse<T: NodeTest, P: Primitives>(
@@ -462,6 +487,7 @@ impl WideBvh {
                         } else {
                             (first, second)
                         };
+                        self.prefetch(node.children[b]);
                         stack[sp].write(Entry {
                             child: node.children[b],
                             t: near[b],
@@ -479,6 +505,7 @@ impl WideBvh {
                             child: node.children[c],
                             t: near[c],
                         };
+                        self.prefetch(e.child);
                         stack[sp].write(e);
                         sp += 1;
                     }
