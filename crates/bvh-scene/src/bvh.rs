@@ -14,7 +14,7 @@ use obvhs::{
 
 use crate::{
     BuildPreset, build,
-    triangle::{SoaTriangle, Tri4},
+    triangle::{Single, SoaTriangle, Tri4},
 };
 
 /// The BVH layout used for traversal.
@@ -45,25 +45,31 @@ pub(crate) struct WideNode {
     children: [ChildRef; 8],
 }
 
-/// A child of a [`WideNode`]: an inner node's index, or (top bit set) the
-/// index of a leaf's triangle packet. An empty child has an inverted box and is
-/// never entered.
+/// A child of a [`WideNode`]: an inner node's index, or (top bit set) a leaf:
+/// the index of its [`Single`] (bit 30 set) or of its [`Tri4`] packet. An empty
+/// child has an inverted box and is never entered.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(transparent)]
 pub(crate) struct ChildRef(u32);
 
 impl ChildRef {
     const LEAF: u32 = 1 << 31;
-    /// Leaves (packets) a reference can address.
-    pub(crate) const MAX_LEAVES: usize = 1 << 31;
+    const SINGLE: u32 = 1 << 30;
+    /// Leaves of each kind a reference can address.
+    pub(crate) const MAX_LEAVES: usize = 1 << 30;
 
     fn node(index: u32) -> Self {
         ChildRef(index)
     }
 
-    fn leaf(packet: u32) -> Self {
-        debug_assert!((packet as usize) < Self::MAX_LEAVES);
-        ChildRef(Self::LEAF | packet)
+    fn packet(index: u32) -> Self {
+        debug_assert!((index as usize) < Self::MAX_LEAVES);
+        ChildRef(Self::LEAF | index)
+    }
+
+    fn single(index: u32) -> Self {
+        debug_assert!((index as usize) < Self::MAX_LEAVES);
+        ChildRef(Self::LEAF | Self::SINGLE | index)
     }
 
     #[inline(always)]
@@ -71,10 +77,16 @@ impl ChildRef {
         self.0 & Self::LEAF != 0
     }
 
-    /// The packet of a leaf reference.
+    /// For a leaf: `true` for a [`Single`], `false` for a packet.
     #[inline(always)]
-    fn packet(self) -> usize {
-        (self.0 & !Self::LEAF) as usize
+    fn is_single(self) -> bool {
+        self.0 & Self::SINGLE != 0
+    }
+
+    /// The index of a leaf reference in its array.
+    #[inline(always)]
+    fn leaf_index(self) -> usize {
+        (self.0 & !(Self::LEAF | Self::SINGLE)) as usize
     }
 }
 
@@ -86,6 +98,8 @@ pub(crate) trait Primitives {
     /// The closest (slot, t) of the packet within `[tmin, tmax]`, the lowest
     /// slot among equal distances.
     fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)>;
+    /// Distance to a one-triangle leaf within `[tmin, tmax]`, or ∞.
+    fn single(&mut self, tmax: f32, leaf: &Single) -> f32;
 }
 
 /// Rounds the exact (f64) plane `x` outward to f32: down for a minimum, up for a maximum.
@@ -115,8 +129,9 @@ fn round_out(x: f64, up: bool) -> f32 {
 }
 
 impl WideNode {
-    /// The node of `n`; its leaves become packets of `slots`, appended to `leaves`.
-    fn from_cwbvh(n: &CwBvhNode, slots: &[SoaTriangle], leaves: &mut Vec<Tri4>) -> Self {
+    /// The node of `n`; its leaves become [`Single`]s or packets of `slots`,
+    /// appended to `leaves`.
+    fn from_cwbvh(n: &CwBvhNode, slots: &[SoaTriangle], leaves: &mut Leaves) -> Self {
         let e = n.compute_extent();
         let (p, e) = (n.p.to_array(), e.to_array());
         let q = [
@@ -150,8 +165,17 @@ impl WideNode {
             } else if n.is_leaf(c) {
                 let (first, count) = n.child_primitives(c);
                 let (first, count) = (first as usize, count as usize);
-                leaves.push(Tri4::new(&slots[first..first + count], first as u32));
-                ChildRef::leaf(leaves.len() as u32 - 1)
+                if count == 1 {
+                    leaves.singles.push(Single {
+                        first: first as u32,
+                        tri: slots[first],
+                    });
+                    ChildRef::single(leaves.singles.len() as u32 - 1)
+                } else {
+                    let packet = Tri4::new(&slots[first..first + count], first as u32);
+                    leaves.packets.push(packet);
+                    ChildRef::packet(leaves.packets.len() as u32 - 1)
+                }
             } else {
                 ChildRef::node(n.child_node_index(c))
             }
@@ -296,6 +320,38 @@ impl Isa {
     }
 }
 
+/// A hit found by a traversal.
+pub(crate) struct Found {
+    /// The BVH slot of the primitive.
+    pub(crate) slot: usize,
+    /// Its distance (in the BVH frame).
+    pub(crate) t: f32,
+    /// Its triangle, copied from the leaf just tested (in cache) when the
+    /// layout has one: the caller need not read the slot array again.
+    pub(crate) tri: Option<SoaTriangle>,
+}
+
+/// A wide BVH's leaves: single triangles (one cache line each) and packets of
+/// 2–3 (three lines), each cache-line aligned.
+#[derive(Default)]
+struct Leaves {
+    singles: Vec<Single>,
+    packets: Vec<Tri4>,
+}
+
+impl Leaves {
+    /// The triangle of `slot` in `leaf` (a leaf reference containing it).
+    fn triangle(&self, leaf: ChildRef, slot: usize) -> SoaTriangle {
+        let i = leaf.leaf_index();
+        if leaf.is_single() {
+            self.singles[i].tri
+        } else {
+            let p = &self.packets[i];
+            p.lane(slot - p.first as usize)
+        }
+    }
+}
+
 /// A traversal stack entry: a child and its entry distance.
 #[derive(Clone, Copy)]
 struct Entry {
@@ -325,8 +381,8 @@ enum Query {
 /// ray tracing", §4).
 pub(crate) struct WideBvh {
     nodes: Vec<WideNode>,
-    /// One triangle packet per leaf, in the order the conversion meets them.
-    leaves: Vec<Tri4>,
+    /// The leaves, in the order the conversion meets them.
+    leaves: Leaves,
     /// The stack a traversal needs: 7·depth + 1.
     stack_len: usize,
     isa: Isa,
@@ -343,7 +399,7 @@ impl WideBvh {
                 SoaTriangle::new([t.v0, t.v1, t.v2])
             })
             .collect();
-        let mut leaves = Vec::new();
+        let mut leaves = Leaves::default();
         let nodes: Vec<WideNode> = bvh
             .nodes
             .iter()
@@ -374,12 +430,13 @@ impl WideBvh {
     /// Closest hit with the detected node test (the tests switch `isa`).
     #[cfg(test)]
     fn closest<P: Primitives>(&self, ray: &Ray, p: &mut P) -> Option<(usize, f32)> {
-        match self.isa {
+        let found = match self.isa {
             // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx => unsafe { self.run_avx(Query::Closest, ray, p) },
             Isa::Portable => self.run::<Portable, P>(Query::Closest, ray, p),
-        }
+        };
+        found.map(|f| (f.slot, f.t))
     }
 
     /// Any hit with the detected node test (the tests switch `isa`).
@@ -397,24 +454,14 @@ impl WideBvh {
     /// The CPU must support AVX.
     #[cfg(all(test, target_arch = "x86_64"))]
     #[target_feature(enable = "avx")]
-    unsafe fn run_avx<P: Primitives>(
-        &self,
-        query: Query,
-        ray: &Ray,
-        p: &mut P,
-    ) -> Option<(usize, f32)> {
+    unsafe fn run_avx<P: Primitives>(&self, query: Query, ray: &Ray, p: &mut P) -> Option<Found> {
         self.run::<Avx, P>(query, ray, p)
     }
 
-    /// A traversal with node test `T`: (slot, t) of the closest hit, or of the
-    /// first hit found for [`Query::Any`].
+    /// A traversal with node test `T`: the closest hit, or the first hit found
+    /// for [`Query::Any`] (without its triangle).
     #[inline(always)]
-    fn run<T: NodeTest, P: Primitives>(
-        &self,
-        query: Query,
-        ray: &Ray,
-        p: &mut P,
-    ) -> Option<(usize, f32)> {
+    fn run<T: NodeTest, P: Primitives>(&self, query: Query, ray: &Ray, p: &mut P) -> Option<Found> {
         if self.nodes.is_empty() {
             return None;
         }
@@ -428,19 +475,30 @@ impl WideBvh {
     }
 
     /// Starts loading a child pushed on the stack (a node's 4 cache lines, a
-    /// packet's 3), so that it is in cache when popped: incoherent rays wait on
+    /// packet's 3, a single triangle's 1), so that it is in cache when popped: incoherent rays wait on
     /// memory at every level otherwise.
     #[inline(always)]
     fn prefetch(&self, child: ChildRef) {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-            let (base, bytes) = if child.is_leaf() {
-                let p = self.leaves.as_ptr().wrapping_add(child.packet());
-                (p.cast::<i8>(), size_of::<Tri4>())
-            } else {
+            let (base, bytes) = if !child.is_leaf() {
                 let p = self.nodes.as_ptr().wrapping_add(child.0 as usize);
                 (p.cast::<i8>(), size_of::<WideNode>())
+            } else if child.is_single() {
+                let p = self
+                    .leaves
+                    .singles
+                    .as_ptr()
+                    .wrapping_add(child.leaf_index());
+                (p.cast::<i8>(), size_of::<Single>())
+            } else {
+                let p = self
+                    .leaves
+                    .packets
+                    .as_ptr()
+                    .wrapping_add(child.leaf_index());
+                (p.cast::<i8>(), size_of::<Tri4>())
             };
             for line in (0..bytes).step_by(64) {
                 // SAFETY: a prefetch never faults, whatever the address (and
@@ -460,10 +518,11 @@ impl WideBvh {
         ray: &Ray,
         f: &mut P,
         stack: &mut [MaybeUninit<Entry>],
-    ) -> Option<(usize, f32)> {
+    ) -> Option<Found> {
         let node_ray = NodeRay::new(ray);
         let mut tmax = ray.tmax;
-        let mut best = None;
+        let mut best: Option<(usize, f32)> = None;
+        let mut best_leaf = ChildRef::default();
         let mut sp = 0usize;
         let mut current = ChildRef::node(0);
         loop {
@@ -529,20 +588,32 @@ impl WideBvh {
                     continue;
                 }
             } else {
-                if let Some((slot, t)) = f.packet(tmax, &self.leaves[current.packet()])
+                let i = current.leaf_index();
+                let hit = if current.is_single() {
+                    let leaf = &self.leaves.singles[i];
+                    Some((leaf.first as usize, f.single(tmax, leaf)))
+                } else {
+                    f.packet(tmax, &self.leaves.packets[i])
+                };
+                if let Some((slot, t)) = hit
                     && t < tmax
                 {
                     tmax = t;
                     best = Some((slot, t));
+                    best_leaf = current;
                     if query == Query::Any {
-                        return best;
+                        return Some(Found { slot, t, tri: None });
                     }
                 }
             }
             // Pop the nearest entry not beyond the closest hit so far.
             loop {
                 if sp == 0 {
-                    return best;
+                    return best.map(|(slot, t)| Found {
+                        slot,
+                        t,
+                        tri: Some(self.leaves.triangle(best_leaf, slot)),
+                    });
                 }
                 sp -= 1;
                 // SAFETY: every entry below sp was written by a push and not popped.
@@ -600,7 +671,9 @@ impl Accel {
     pub(crate) fn memory_bytes(&self) -> usize {
         match self {
             Accel::Wide(b) => {
-                b.nodes.capacity() * size_of::<WideNode>() + b.leaves.capacity() * size_of::<Tri4>()
+                b.nodes.capacity() * size_of::<WideNode>()
+                    + b.leaves.singles.capacity() * size_of::<Single>()
+                    + b.leaves.packets.capacity() * size_of::<Tri4>()
             }
             Accel::Bin(b) => b.nodes.capacity() * size_of::<obvhs::bvh2::node::Bvh2Node>(),
         }
@@ -619,19 +692,23 @@ impl Accel {
         }
     }
 
-    /// Closest hit below `ray.tmax` with node test `T`: (slot, t).
+    /// Closest hit below `ray.tmax` with node test `T`.
     #[inline(always)]
     pub(crate) fn closest<T: NodeTest, P: Primitives>(
         &self,
         ray: &Ray,
         p: &mut P,
-    ) -> Option<(usize, f32)> {
+    ) -> Option<Found> {
         match self {
             Accel::Wide(b) => b.run::<T, P>(Query::Closest, ray, p),
             Accel::Bin(b) => {
                 let mut hit = RayHit::none();
                 b.ray_traverse(*ray, &mut hit, |r, slot| p.slot(r.tmax, slot))
-                    .then_some((hit.primitive_id as usize, hit.t))
+                    .then_some(Found {
+                        slot: hit.primitive_id as usize,
+                        t: hit.t,
+                        tri: None,
+                    })
             }
         }
     }
@@ -709,6 +786,10 @@ mod tests {
                 best.map(|(s, t)| (s, t.to_bits()))
             );
             packet
+        }
+
+        fn single(&mut self, tmax: f32, leaf: &Single) -> f32 {
+            self.0.intersect(&leaf.tri, tmax)
         }
     }
 

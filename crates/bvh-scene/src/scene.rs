@@ -8,7 +8,7 @@ use obvhs::triangle::Triangle;
 
 use crate::bvh::{Accel, BvhLayout, Job, NodeTest, Primitives};
 use crate::load::{self, Geometry, TriRecord};
-use crate::triangle::{ShearedRay, SoaTriangle, Tri4};
+use crate::triangle::{ShearedRay, Single, SoaTriangle, Tri4};
 use crate::{
     Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
     PrimitiveHit, Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
@@ -407,7 +407,8 @@ impl Scene {
                 best = (t, slot);
             }
         }
-        (best.1 != usize::MAX).then(|| self.make_hit(&ray, &sheared, best.1, best.0))
+        (best.1 != usize::MAX)
+            .then(|| self.make_hit(&ray, &sheared, &self.slots[best.1], best.1, best.0))
     }
 
     /// [`Scene::intersect_brute_force`] of every ray of `rays`, with identical
@@ -442,7 +443,8 @@ impl Scene {
             .iter()
             .zip(best)
             .map(|((ray, sheared), (t, slot))| {
-                (slot != usize::MAX).then(|| self.make_hit(ray, sheared, slot, t))
+                (slot != usize::MAX)
+                    .then(|| self.make_hit(ray, sheared, &self.slots[slot], slot, t))
             })
             .collect()
     }
@@ -457,11 +459,18 @@ impl Scene {
         (0..self.slots.len()).any(|slot| self.test(&sheared, ray.tmax, slot) < ray.tmax)
     }
 
-    /// `ray` and `t` are in the BVH frame.
-    fn make_hit(&self, ray: &Ray, sheared: &ShearedRay, slot: usize, t: f32) -> Hit {
+    /// `ray` and `t` are in the BVH frame; `vertices` is the slot's triangle.
+    fn make_hit(
+        &self,
+        ray: &Ray,
+        sheared: &ShearedRay,
+        vertices: &SoaTriangle,
+        slot: usize,
+        t: f32,
+    ) -> Hit {
         let tri = self.tri_of_slot(slot);
         let rec = &self.tris[tri];
-        let b = sheared.barycentrics(&self.slots[slot]);
+        let b = sheared.barycentrics(vertices);
         let [i0, i1, i2] = rec.vertices.map(|v| v as usize);
         let g = &self.geometry;
         let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
@@ -704,6 +713,15 @@ impl Primitives for Tester<'_> {
     }
 
     #[inline(always)]
+    fn single(&mut self, tmax: f32, leaf: &Single) -> f32 {
+        if self.scene.any_masked {
+            self.scene.test(self.ray, tmax, leaf.first as usize)
+        } else {
+            self.ray.intersect(&leaf.tri, tmax)
+        }
+    }
+
+    #[inline(always)]
     fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
         if self.scene.any_masked {
             self.scene.test_slots(self.ray, tmax, leaf)
@@ -728,8 +746,9 @@ impl Job for Intersect<'_> {
         let Intersect(scene, ray) = self;
         let r = scene.to_bvh(ray);
         let sheared = ShearedRay::new(&r);
-        let (slot, t) = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
-        Some(scene.make_hit(&r, &sheared, slot, t))
+        let found = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
+        let tri = found.tri.unwrap_or(scene.slots[found.slot]);
+        Some(scene.make_hit(&r, &sheared, &tri, found.slot, found.t))
     }
 }
 
@@ -744,11 +763,12 @@ impl Job for IntersectPrimitive<'_> {
         let IntersectPrimitive(scene, ray) = self;
         let r = scene.to_bvh(ray);
         let sheared = ShearedRay::new(&r);
-        let (slot, t) = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
+        let found = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
+        let tri = found.tri.unwrap_or(scene.slots[found.slot]);
         Some(PrimitiveHit {
-            t: t / scene.scale,
-            barycentrics: sheared.barycentrics(&scene.slots[slot]),
-            primitive: scene.tri_of_slot(slot) as u32,
+            t: found.t / scene.scale,
+            barycentrics: sheared.barycentrics(&tri),
+            primitive: scene.tri_of_slot(found.slot) as u32,
         })
     }
 }

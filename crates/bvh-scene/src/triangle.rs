@@ -144,39 +144,39 @@ impl ShearedRay {
     }
 }
 
-/// Four triangles in SIMD lanes, for one BVH leaf (at most 3 primitives in the
-/// CWBVH, so one packet per leaf): `p[a][v]` holds coordinate `a` of vertex `v`
-/// of the four triangles. Lanes `count..4` repeat lane 0 and are masked off.
+/// A leaf of one triangle: its slot and the triangle, one cache line.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(16))]
+#[repr(C, align(64))]
+pub(crate) struct Single {
+    /// The BVH slot of the triangle.
+    pub(crate) first: u32,
+    pub(crate) tri: SoaTriangle,
+}
+
+/// Four triangles in SIMD lanes, for one BVH leaf of 2–3 (the CWBVH has at
+/// most 3 primitives per leaf): `p[a][v]` holds coordinate `a` of vertex `v`
+/// of the four triangles. Lanes `count..4` repeat lane 0 and are masked off.
+/// Three cache lines.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
 pub(crate) struct Tri4 {
     /// The BVH slot of lane 0; lane `l` is slot `first + l`.
     pub(crate) first: u32,
     /// Triangles in the packet, 1–4.
     pub(crate) count: u32,
-    // The header first: a single triangle's 48 bytes share its cache line.
     p: [[Vec4; 3]; 3],
 }
 
 impl Tri4 {
     /// The packet of `tris` (1 to 4 triangles), the first at slot `first`.
-    /// A single triangle is stored as its [`SoaTriangle`] in `p[0]` (the scalar
-    /// test, whose lanes are the three vertices, is cheaper than a packet
-    /// with three idle lanes).
     pub(crate) fn new(tris: &[SoaTriangle], first: u32) -> Self {
         debug_assert!((1..=4).contains(&tris.len()));
-        let p = if let [single] = tris {
-            let mut p = [[Vec4::ZERO; 3]; 3];
-            p[0] = single.p.map(|v| v.extend(0.0));
-            p
-        } else {
-            let lane = |l: usize| &tris[if l < tris.len() { l } else { 0 }];
-            std::array::from_fn(|a| {
-                std::array::from_fn(|v| {
-                    Vec4::from_array(std::array::from_fn(|l| lane(l).p[a].to_array()[v]))
-                })
+        let lane = |l: usize| &tris[if l < tris.len() { l } else { 0 }];
+        let p = std::array::from_fn(|a| {
+            std::array::from_fn(|v| {
+                Vec4::from_array(std::array::from_fn(|l| lane(l).p[a].to_array()[v]))
             })
-        };
+        });
         Tri4 {
             first,
             count: tris.len() as u32,
@@ -184,19 +184,8 @@ impl Tri4 {
         }
     }
 
-    /// The triangle of a single-triangle packet.
-    #[inline(always)]
-    fn single(&self) -> SoaTriangle {
-        SoaTriangle {
-            p: self.p[0].map(Vec3A::from_vec4),
-        }
-    }
-
     /// Lane `l` as a single triangle.
-    fn lane(&self, l: usize) -> SoaTriangle {
-        if self.count == 1 {
-            return self.single();
-        }
+    pub(crate) fn lane(&self, l: usize) -> SoaTriangle {
         SoaTriangle {
             p: self
                 .p
@@ -216,10 +205,6 @@ impl ShearedRay {
     /// its double-precision recomputation (Woop et al. §3.3).
     #[inline(always)]
     pub(crate) fn intersect4(&self, tri: &Tri4, tmax: f32) -> Option<(usize, f32)> {
-        if tri.count == 1 {
-            let t = self.intersect(&tri.single(), tmax);
-            return t.is_finite().then_some((tri.first as usize, t));
-        }
         let [kx, ky, kz] = self.k;
         let o = self.o.map(Vec4::splat);
         let s = self.s.map(Vec4::splat);
