@@ -216,13 +216,24 @@ impl NodeRay {
 /// operations in the same order (no FMA), so all give bit-identical results and
 /// the image does not depend on the CPU's vector width.
 pub(crate) trait NodeTest {
-    fn test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]);
+    /// The ray's constants in this implementation's registers (broadcast once
+    /// per ray, not per node).
+    type Ray;
+    fn prepare(ray: &NodeRay) -> Self::Ray;
+    fn test(node: &WideNode, ray: &Self::Ray, tmax: f32) -> (u32, [f32; 8]);
 }
 
 /// Two 4-wide halves with glam's `Vec4` (SSE2 on x86-64, NEON on aarch64).
 struct Portable;
 
 impl NodeTest for Portable {
+    type Ray = NodeRay;
+
+    #[inline(always)]
+    fn prepare(ray: &NodeRay) -> NodeRay {
+        *ray
+    }
+
     #[inline(always)]
     fn test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]) {
         let (tmin4, tmax4) = (Vec4::splat(ray.tmin), Vec4::splat(tmax));
@@ -254,10 +265,37 @@ impl NodeTest for Portable {
 #[cfg(target_arch = "x86_64")]
 struct Avx;
 
+/// [`NodeRay`] broadcast to AVX registers.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub(crate) struct AvxRay {
+    inv: [std::arch::x86_64::__m256; 3],
+    o_inv: [std::arch::x86_64::__m256; 3],
+    tmin: std::arch::x86_64::__m256,
+    near: [usize; 3],
+}
+
 #[cfg(target_arch = "x86_64")]
 impl NodeTest for Avx {
+    type Ray = AvxRay;
+
     #[inline(always)]
-    fn test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]) {
+    fn prepare(ray: &NodeRay) -> AvxRay {
+        use std::arch::x86_64::_mm256_set1_ps;
+        // SAFETY: as in `test`, only reached on CPUs with AVX; set1 has no
+        // memory operands.
+        unsafe {
+            AvxRay {
+                inv: ray.inv.map(|x| _mm256_set1_ps(x)),
+                o_inv: ray.o_inv.map(|x| _mm256_set1_ps(x)),
+                tmin: _mm256_set1_ps(ray.tmin),
+                near: ray.near,
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn test(node: &WideNode, ray: &AvxRay, tmax: f32) -> (u32, [f32; 8]) {
         // SAFETY: `Avx` is only used by `traverse_avx`, which is only called
         // after `is_x86_feature_detected!("avx")` (see `Isa::detect`).
         unsafe { avx_node_test(node, ray, tmax) }
@@ -271,7 +309,7 @@ impl NodeTest for Avx {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-unsafe fn avx_node_test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32; 8]) {
+unsafe fn avx_node_test(node: &WideNode, ray: &AvxRay, tmax: f32) -> (u32, [f32; 8]) {
     use std::arch::x86_64::*;
     // SAFETY: AVX is available (the caller's contract); the loads read the
     // 32-byte-aligned rows of `node.planes` and the store a local array.
@@ -279,18 +317,14 @@ unsafe fn avx_node_test(node: &WideNode, ray: &NodeRay, tmax: f32) -> (u32, [f32
         let [nx, ny, nz] = ray.near;
         let p = &node.planes;
         let load = |i: usize| _mm256_load_ps(p[i].as_ptr());
-        let inv = ray.inv.map(|x| _mm256_set1_ps(x));
-        let o_inv = ray.o_inv.map(|x| _mm256_set1_ps(x));
+        let (inv, o_inv) = (ray.inv, ray.o_inv);
         let slab = |i: usize, a: usize| _mm256_sub_ps(_mm256_mul_ps(load(i), inv[a]), o_inv[a]);
         let (tx0, tx1) = (slab(nx, 0), slab(nx ^ 1, 0));
         let (ty0, ty1) = (slab(ny, 1), slab(ny ^ 1, 1));
         let (tz0, tz1) = (slab(nz, 2), slab(nz ^ 1, 2));
         // The same operand order as `Portable` (glam's max/min are maxps/minps
         // with the same argument order), so NaN and ±0 resolve identically.
-        let t0 = _mm256_max_ps(
-            _mm256_max_ps(tx0, ty0),
-            _mm256_max_ps(tz0, _mm256_set1_ps(ray.tmin)),
-        );
+        let t0 = _mm256_max_ps(_mm256_max_ps(tx0, ty0), _mm256_max_ps(tz0, ray.tmin));
         let t1 = _mm256_min_ps(
             _mm256_min_ps(tx1, ty1),
             _mm256_min_ps(tz1, _mm256_set1_ps(tmax)),
@@ -482,28 +516,33 @@ impl WideBvh {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-            let (base, bytes) = if !child.is_leaf() {
-                let p = self.nodes.as_ptr().wrapping_add(child.0 as usize);
-                (p.cast::<i8>(), size_of::<WideNode>())
+            // SAFETY (all three): a prefetch never faults, whatever the address
+            // (and these are within the arrays); SSE is part of x86-64.
+            let line = |p: *const i8, k: usize| unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * k));
+            };
+            if !child.is_leaf() {
+                // 224 bytes at a 32-byte boundary: within 4 lines.
+                let p = self
+                    .nodes
+                    .as_ptr()
+                    .wrapping_add(child.0 as usize)
+                    .cast::<i8>();
+                (0..4).for_each(|k| line(p, k));
             } else if child.is_single() {
                 let p = self
                     .leaves
                     .singles
                     .as_ptr()
                     .wrapping_add(child.leaf_index());
-                (p.cast::<i8>(), size_of::<Single>())
+                line(p.cast::<i8>(), 0);
             } else {
                 let p = self
                     .leaves
                     .packets
                     .as_ptr()
                     .wrapping_add(child.leaf_index());
-                (p.cast::<i8>(), size_of::<Tri4>())
-            };
-            for line in (0..bytes).step_by(64) {
-                // SAFETY: a prefetch never faults, whatever the address (and
-                // these are within the arrays); SSE is part of x86-64.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(line)) };
+                (0..3).for_each(|k| line(p.cast::<i8>(), k));
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -519,7 +558,7 @@ impl WideBvh {
         f: &mut P,
         stack: &mut [MaybeUninit<Entry>],
     ) -> Option<Found> {
-        let node_ray = NodeRay::new(ray);
+        let node_ray = T::prepare(&NodeRay::new(ray));
         let mut tmax = ray.tmax;
         let mut best: Option<(usize, f32)> = None;
         let mut best_leaf = ChildRef::default();
