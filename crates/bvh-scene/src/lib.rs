@@ -62,13 +62,17 @@
 //! The whole query (ray setup, traversal, tests, hit data) is compiled once per
 //! vector width and chosen by one branch ([`Scene::intersect`],
 //! [`Scene::intersect_primitive`], [`Scene::occluded`], which stops at the first
-//! blocker). Measured with callgrind, instructions per ray of the peers' bunny
-//! random set (262,144 rays): 1,549 with obvhs' `traverse!` and our node test
-//! (`Scene::intersect`, shading data included) → 689 with this traversal, same
-//! query → 628 with `Scene::intersect_primitive` (no shading data, what Embree
-//! returns); primary set 499 (`intersect_primitive`). The Cornell box path tracer's
-//! traversal + triangle tests fell from 232 M to 144 M instructions at
-//! 128²×4 spp. All six peers ray sets agree with Embree (`check`: 0 bad).
+//! blocker). Pushed children are prefetched; single-triangle leaves take one
+//! cache line, packets three, and the hit's triangle is read back from the leaf
+//! just tested. Measured with callgrind, instructions per ray of the peers'
+//! bunny random set (262,144 rays): 1,549 with obvhs' `traverse!` and our node
+//! test (`Scene::intersect`, shading data included) → 689 with this traversal,
+//! same query → 628 with `Scene::intersect_primitive` (no shading data, what
+//! Embree returns); the prefetches then add ≈ 10 % instructions (691 random,
+//! 546 primary) but cut the random rays' wall time by ≈ 10–20 % (they wait on
+//! memory, IPC < 1). The Cornell box path tracer: 9,806 → 7,932 instructions
+//! per sample (64², 32 spp). All six peers ray sets agree with Embree (`check`:
+//! 0 bad).
 //!
 //! Robustness measures found by the brute-force tests: primitive boxes are
 //! padded by `8u·(C + D)` (grazing rays missed flat boxes), and the BVH lives in a
