@@ -70,9 +70,10 @@
 //! same query → 628 with `Scene::intersect_primitive` (no shading data, what
 //! Embree returns); the prefetches then add ≈ 10 % instructions (691 random,
 //! 546 primary) but cut the random rays' wall time by ≈ 10–20 % (they wait on
-//! memory, IPC < 1). The Cornell box path tracer: 9,806 → 7,932 instructions
-//! per sample (64², 32 spp). All six peers ray sets agree with Embree (`check`:
-//! 0 bad).
+//! memory, IPC < 1). In the Cornell box path tracer (64², 32 spp) the ray
+//! queries fell from ≈ 6,300 to ≈ 4,100 instructions per sample (whole process
+//! now 7,932, hit shading data included). All six peers ray sets agree with
+//! Embree (`check`: 0 bad).
 //!
 //! Robustness measures found by the brute-force tests: primitive boxes are
 //! padded by `8u·(C + D)` (grazing rays missed flat boxes), and the BVH lives in a
