@@ -735,6 +735,21 @@ impl Primitives for Tester<'_> {
 // the CPU supports inlined into the whole query (ray setup, traversal,
 // primitive tests, hit data).
 
+/// The closest hit of `ray` with node test `T`: the ray in the BVH frame, its
+/// sheared form, the slot, the distance and the slot's triangle.
+#[inline(always)]
+fn closest<T: NodeTest>(
+    scene: &Scene,
+    accel: &Accel,
+    ray: &Ray,
+) -> Option<(Ray, ShearedRay, usize, f32, SoaTriangle)> {
+    let r = scene.to_bvh(ray);
+    let sheared = ShearedRay::new(&r);
+    let found = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
+    let tri = found.tri.unwrap_or(scene.slots[found.slot]);
+    Some((r, sheared, found.slot, found.t, tri))
+}
+
 /// [`Scene::intersect`].
 struct Intersect<'a>(&'a Scene, &'a Ray);
 
@@ -744,11 +759,8 @@ impl Job for Intersect<'_> {
     #[inline(always)]
     fn run<T: NodeTest>(self, accel: &Accel) -> Option<Hit> {
         let Intersect(scene, ray) = self;
-        let r = scene.to_bvh(ray);
-        let sheared = ShearedRay::new(&r);
-        let found = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
-        let tri = found.tri.unwrap_or(scene.slots[found.slot]);
-        Some(scene.make_hit(&r, &sheared, &tri, found.slot, found.t))
+        let (r, sheared, slot, t, tri) = closest::<T>(scene, accel, ray)?;
+        Some(scene.make_hit(&r, &sheared, &tri, slot, t))
     }
 }
 
@@ -761,14 +773,11 @@ impl Job for IntersectPrimitive<'_> {
     #[inline(always)]
     fn run<T: NodeTest>(self, accel: &Accel) -> Option<PrimitiveHit> {
         let IntersectPrimitive(scene, ray) = self;
-        let r = scene.to_bvh(ray);
-        let sheared = ShearedRay::new(&r);
-        let found = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
-        let tri = found.tri.unwrap_or(scene.slots[found.slot]);
+        let (_, sheared, slot, t, tri) = closest::<T>(scene, accel, ray)?;
         Some(PrimitiveHit {
-            t: found.t / scene.scale,
+            t: t / scene.scale,
             barycentrics: sheared.barycentrics(&tri),
-            primitive: scene.tri_of_slot(found.slot) as u32,
+            primitive: scene.tri_of_slot(slot) as u32,
         })
     }
 }
