@@ -423,21 +423,13 @@ pub(crate) struct WideBvh {
 }
 
 impl WideBvh {
-    /// `triangles` in the build's input order.
-    fn from_cwbvh(bvh: &CwBvh, triangles: &[Triangle]) -> Self {
-        let slots: Vec<SoaTriangle> = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| {
-                let t = &triangles[i as usize];
-                SoaTriangle::new([t.v0, t.v1, t.v2])
-            })
-            .collect();
+    /// `slots`: the triangle of each of `bvh`'s primitive slots.
+    fn from_cwbvh(bvh: &CwBvh, slots: &[SoaTriangle]) -> Self {
         let mut leaves = Leaves::default();
         let nodes: Vec<WideNode> = bvh
             .nodes
             .iter()
-            .map(|n| WideNode::from_cwbvh(n, &slots, &mut leaves))
+            .map(|n| WideNode::from_cwbvh(n, slots, &mut leaves))
             .collect();
         // Depth by a walk from the root (children have larger indices than
         // their parents in obvhs' layout, but the walk does not rely on it).
@@ -673,31 +665,41 @@ pub(crate) enum Accel {
 
 impl Accel {
     /// Builds over `triangles` (see [`crate::build`]); returns the BVH, the
-    /// slot → triangle mapping and the core build time.
+    /// slot → triangle mapping, each slot's triangle and the core build time.
     pub(crate) fn build(
         triangles: &[Triangle],
         preset: BuildPreset,
         layout: BvhLayout,
-    ) -> (Accel, Vec<u32>, Duration) {
+    ) -> (Accel, Vec<u32>, Vec<SoaTriangle>, Duration) {
         let start = Instant::now();
-        let (accel, indices) = match layout {
-            // Leaf references address 2³¹ packets: beyond that, the binary layout.
+        let slots_of = |indices: &[u32]| -> Vec<SoaTriangle> {
+            indices
+                .iter()
+                .map(|&i| {
+                    let t = &triangles[i as usize];
+                    SoaTriangle::new([t.v0, t.v1, t.v2])
+                })
+                .collect()
+        };
+        let (accel, indices, slots) = match layout {
+            // Leaf references address 2³⁰ leaves of each kind: beyond that, the
+            // binary layout.
             BvhLayout::Cwbvh if triangles.len() < ChildRef::MAX_LEAVES / 2 => {
                 let cw = build::cwbvh(triangles, preset);
-                (
-                    Accel::Wide(WideBvh::from_cwbvh(&cw, triangles)),
-                    cw.primitive_indices,
-                )
+                let slots = slots_of(&cw.primitive_indices);
+                let wide = WideBvh::from_cwbvh(&cw, &slots);
+                (Accel::Wide(wide), cw.primitive_indices, slots)
             }
             BvhLayout::Cwbvh | BvhLayout::Bvh2 => {
                 let mut bvh2 = build::bvh2(triangles, preset);
                 // Traversal passes slots (indices into primitive_indices): the
                 // caller lays its primitives out in this order, the mapping goes.
                 let indices = std::mem::take(&mut bvh2.primitive_indices);
-                (Accel::Bin(bvh2), indices)
+                let slots = slots_of(&indices);
+                (Accel::Bin(bvh2), indices, slots)
             }
         };
-        (accel, indices, start.elapsed())
+        (accel, indices, slots, start.elapsed())
     }
 
     pub(crate) fn node_count(&self) -> usize {
@@ -783,7 +785,7 @@ mod tests {
     use glam::{Vec3A, vec3a};
 
     use super::*;
-    use crate::triangle::{ShearedRay, SoaTriangle};
+    use crate::triangle::{ShearedRay, SoaTriangle, closest_in_order};
 
     /// xorshift64*: a fixed-seed stream of uniform floats in [0, 1).
     struct Rng(u64);
@@ -812,14 +814,10 @@ mod tests {
         fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
             let packet = self.0.intersect4(leaf, tmax);
             // The packet test equals the scalar one lane by lane, bit for bit.
-            let (mut best, mut tmax) = (None, tmax);
-            for slot in leaf.first as usize..(leaf.first + leaf.count) as usize {
-                let t = self.slot(tmax, slot);
-                if t.is_finite() && (best.is_none() || t < tmax) {
-                    tmax = t;
-                    best = Some((slot, t));
-                }
-            }
+            let first = leaf.first as usize;
+            let best = closest_in_order(first..first + leaf.count as usize, tmax, |slot, tmax| {
+                self.slot(tmax, slot)
+            });
             assert_eq!(
                 packet.map(|(s, t)| (s, t.to_bits())),
                 best.map(|(s, t)| (s, t.to_bits()))
@@ -877,18 +875,11 @@ mod tests {
     #[test]
     fn node_tests_agree_bit_for_bit() {
         let tris = triangles();
-        let (Accel::Wide(mut bvh), indices, _) =
+        let (Accel::Wide(mut bvh), _, slots, _) =
             Accel::build(&tris, BuildPreset::Medium, BvhLayout::Cwbvh)
         else {
             panic!("the CWBVH layout builds a wide BVH");
         };
-        let slots: Vec<SoaTriangle> = indices
-            .iter()
-            .map(|&i| {
-                let t = &tris[i as usize];
-                SoaTriangle::new([t.v0, t.v1, t.v2])
-            })
-            .collect();
         let mut isas = vec![Isa::Portable];
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx") {

@@ -8,7 +8,7 @@ use obvhs::triangle::Triangle;
 
 use crate::bvh::{Accel, BvhLayout, Job, NodeTest, Primitives};
 use crate::load::{self, Geometry, TriRecord};
-use crate::triangle::{ShearedRay, Single, SoaTriangle, Tri4};
+use crate::triangle::{ShearedRay, Single, SoaTriangle, Tri4, closest_in_order};
 use crate::{
     Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
     PrimitiveHit, Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
@@ -128,7 +128,8 @@ impl Scene {
                 v2: vec3a(p[r.vertices[2] as usize] * scale),
             })
             .collect();
-        let (accel, primitive_indices, build_time) = Accel::build(&input, options.preset, layout);
+        let (accel, primitive_indices, slots, build_time) =
+            Accel::build(&input, options.preset, layout);
 
         // Reorder once by primitive_indices: triangles by first occurrence, slots 1:1.
         const UNSEEN: u32 = u32::MAX;
@@ -136,7 +137,6 @@ impl Scene {
         let mut tris = Vec::with_capacity(records.len());
         let mut sources = Vec::with_capacity(records.len());
         let mut slot_to_tri = Vec::with_capacity(primitive_indices.len());
-        let mut slots = Vec::with_capacity(primitive_indices.len());
         for &old in &primitive_indices {
             let old = old as usize;
             if new_index[old] == UNSEEN {
@@ -145,8 +145,6 @@ impl Scene {
                 sources.push(record_sources[old]);
             }
             slot_to_tri.push(new_index[old]);
-            let t = &input[old];
-            slots.push(SoaTriangle::new([t.v0, t.v1, t.v2]));
         }
         drop(input);
         drop(primitive_indices);
@@ -330,16 +328,10 @@ impl Scene {
     /// [`Scene::test`] of the slots of a leaf packet in order, keeping the
     /// first smallest distance (the alpha-masked path).
     fn test_slots(&self, ray: &ShearedRay, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
-        let (mut tmax, mut best) = (tmax, None);
-        for slot in leaf.first as usize..(leaf.first + leaf.count) as usize {
-            // `test` returns t ≤ tmax or ∞: the first slot hit, then closer ones.
-            let t = self.test(ray, tmax, slot);
-            if t.is_finite() && (best.is_none() || t < tmax) {
-                tmax = t;
-                best = Some((slot, t));
-            }
-        }
-        best
+        let first = leaf.first as usize;
+        closest_in_order(first..first + leaf.count as usize, tmax, |slot, tmax| {
+            self.test(ray, tmax, slot)
+        })
     }
 
     /// The alpha mask of a hit at `t` on `slot`: `t`, or ∞ when cut out. Kept

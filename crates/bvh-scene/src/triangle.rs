@@ -252,18 +252,30 @@ impl ShearedRay {
     /// The scalar test on each lane in order, keeping the first smallest distance.
     #[cold]
     fn intersect4_by_lane(&self, tri: &Tri4, tmax: f32) -> Option<(usize, f32)> {
-        let mut best = None;
-        let mut tmax = tmax;
-        for l in 0..tri.count as usize {
-            // `intersect` returns t ≤ tmax or ∞: the first lane hit, then closer ones.
-            let t = self.intersect(&tri.lane(l), tmax);
-            if t.is_finite() && (best.is_none() || t < tmax) {
-                tmax = t;
-                best = Some((tri.first as usize + l, t));
-            }
-        }
-        best
+        let first = tri.first as usize;
+        closest_in_order(first..first + tri.count as usize, tmax, |slot, tmax| {
+            self.intersect(&tri.lane(slot - first), tmax)
+        })
     }
+}
+
+/// The first smallest distance over `slots` in order, as (slot, t):
+/// `test(slot, tmax)` returns t ≤ tmax or ∞, so the first slot hit is taken,
+/// then strictly closer ones (the scalar order the packet test reproduces).
+pub(crate) fn closest_in_order(
+    slots: std::ops::Range<usize>,
+    tmax: f32,
+    mut test: impl FnMut(usize, f32) -> f32,
+) -> Option<(usize, f32)> {
+    let (mut tmax, mut best) = (tmax, None);
+    for slot in slots {
+        let t = test(slot, tmax);
+        if t.is_finite() && (best.is_none() || t < tmax) {
+            tmax = t;
+            best = Some((slot, t));
+        }
+    }
+    best
 }
 
 /// `LANES_BELOW[n]`: the lane mask of lanes `0..n` (`n` ≤ 4; larger entries unused).
