@@ -87,7 +87,6 @@ use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
     bvh2::{Bvh2, leaf_collapser::collapse, reinsertion::ReinsertionOptimizer},
-    cwbvh::CwBvh,
     ploc::{PlocBuilder, PlocSearchDistance},
     splits::split_aabbs_preset,
     triangle::Triangle,
@@ -95,6 +94,8 @@ use obvhs::{
 use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::BuildPreset;
+
+pub(crate) use convert::Converted;
 
 /// The obvhs presets, except `Medium` (the default): obvhs' `medium_build` with
 /// PLOC search distance 6 instead of 14 and distance 1 for the first 5 merge
@@ -186,7 +187,7 @@ fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
 }
 
 /// The CWBVH (Ylitie et al. 2017) of `triangles`, leaves of at most 3 primitives.
-pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> CwBvh {
+pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> Converted {
     let config = params(preset);
     let bvh2 = ploc_bvh2(triangles, &config);
     convert::bvh2_to_cwbvh(
@@ -230,6 +231,7 @@ mod convert {
 
     use glam::{UVec3, Vec3A, vec3a};
     use obvhs::{
+        aabb::Aabb,
         bvh2::{Bvh2, node::Bvh2Node},
         cwbvh::{CwBvh, node::CwBvhNode},
     };
@@ -279,7 +281,18 @@ mod convert {
     #[derive(Default)]
     struct Out {
         nodes: Vec<CwBvhNode>,
+        /// Each node's eight child boxes, exact (the CWBVH's 8-bit boxes are
+        /// conservative but up to 2/255 of the node's extent wider per side);
+        /// empty slots hold [`Aabb::empty`].
+        boxes: Vec<[Aabb; 8]>,
         prims: Vec<u32>,
+    }
+
+    /// A CWBVH and the exact child boxes of its nodes (index-aligned with
+    /// `cwbvh.nodes`).
+    pub(crate) struct Converted {
+        pub(crate) cwbvh: CwBvh,
+        pub(crate) boxes: Vec<[Aabb; 8]>,
     }
 
     /// The SAH cost of a leaf of `n` primitives per unit of box half-area,
@@ -323,9 +336,12 @@ mod convert {
         bvh2: &Bvh2,
         max_prims_per_leaf: u32,
         leaf_cost: LeafCost,
-    ) -> CwBvh {
+    ) -> Converted {
         if bvh2.nodes.is_empty() {
-            return CwBvh::default();
+            return Converted {
+                cwbvh: CwBvh::default(),
+                boxes: Vec::new(),
+            };
         }
         let mut directions = [Vec3A::ZERO; 8];
         for (s, d) in directions.iter_mut().enumerate() {
@@ -345,12 +361,15 @@ mod convert {
         };
         conv.cost(0, 0);
         let out = conv.subtree(0, 0);
-        CwBvh {
-            nodes: out.nodes,
-            primitive_indices: out.prims,
-            total_aabb: *bvh2.nodes[0].aabb(),
-            exact_node_aabbs: None,
-            uses_spatial_splits: bvh2.uses_spatial_splits,
+        Converted {
+            cwbvh: CwBvh {
+                nodes: out.nodes,
+                primitive_indices: out.prims,
+                total_aabb: *bvh2.nodes[0].aabb(),
+                exact_node_aabbs: None,
+                uses_spatial_splits: bvh2.uses_spatial_splits,
+            },
+            boxes: out.boxes,
         }
     }
 
@@ -500,6 +519,7 @@ mod convert {
         fn subtree(&self, id: usize, depth: u32) -> Out {
             let mut out = Out::default();
             out.nodes.push(CwBvhNode::default());
+            out.boxes.push([Aabb::empty(); 8]);
             self.emit(&mut out, 0, id, depth);
             out
         }
@@ -531,6 +551,7 @@ mod convert {
                     continue;
                 }
                 let child_aabb = self.nodes[child as usize].aabb();
+                out.boxes[slot][i] = *child_aabb;
                 let lo = ((child_aabb.min - aabb.min) * rcp_e)
                     .floor()
                     .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
@@ -558,6 +579,7 @@ mod convert {
             }
             let base = out.nodes.len();
             out.nodes.resize(base + internal, CwBvhNode::default());
+            out.boxes.resize(base + internal, [Aabb::empty(); 8]);
             out.nodes[slot] = node;
 
             let inner = children
@@ -595,6 +617,8 @@ mod convert {
         };
         out.nodes[slot] = fix(sub.nodes[0]);
         out.nodes.extend(sub.nodes[1..].iter().map(|&n| fix(n)));
+        out.boxes[slot] = sub.boxes[0];
+        out.boxes.extend_from_slice(&sub.boxes[1..]);
         out.prims.extend_from_slice(&sub.prims);
     }
 }
@@ -649,6 +673,34 @@ mod tests {
         tris
     }
 
+    /// The exact child boxes sit inside the CWBVH's quantized ones, at most two
+    /// grid steps (the node's `e`) inside each plane, and exactly the empty
+    /// slots are empty: they are the boxes the quantization rounded outward.
+    fn exact_boxes_inside_quantized(c: &convert::Converted) {
+        assert_eq!(c.boxes.len(), c.cwbvh.nodes.len());
+        for (n, boxes) in c.cwbvh.nodes.iter().zip(&c.boxes) {
+            let (p, e) = (n.p, n.compute_extent());
+            for (k, b) in boxes.iter().enumerate() {
+                if n.is_child_empty(k) {
+                    assert!(b.min.x > b.max.x, "slot {k} empty but its box is not");
+                    continue;
+                }
+                let q = [
+                    [n.child_min_x[k], n.child_min_y[k], n.child_min_z[k]],
+                    [n.child_max_x[k], n.child_max_y[k], n.child_max_z[k]],
+                ];
+                for a in 0..3 {
+                    let lo = p[a] as f64 + e[a] as f64 * q[0][a] as f64;
+                    let hi = p[a] as f64 + e[a] as f64 * q[1][a] as f64;
+                    let (bl, bh) = (b.min[a] as f64, b.max[a] as f64);
+                    let step = 2.0 * e[a] as f64;
+                    assert!(lo <= bl && bl - lo <= step, "axis {a}: {lo} vs min {bl}");
+                    assert!(hi >= bh && hi - bh <= step, "axis {a}: {hi} vs max {bh}");
+                }
+            }
+        }
+    }
+
     /// Our converter reproduces obvhs' `bvh2_to_cwbvh` exactly (nodes, quantized
     /// boxes, child order, primitive order) for every leaf size, with and without
     /// pre-splits, on meshes big enough for the parallel passes to fork and on
@@ -659,11 +711,13 @@ mod tests {
             for preset in [BuildPreset::Fastest, BuildPreset::Medium, BuildPreset::Slow] {
                 let bvh2 = ploc_bvh2(&tris, &params(preset));
                 for max_prims in 1..=3 {
-                    let ours = convert::bvh2_to_cwbvh(
+                    let converted = convert::bvh2_to_cwbvh(
                         &bvh2,
                         max_prims,
                         convert::LeafCost::PerPrimitive(convert::PRIM_COST),
                     );
+                    exact_boxes_inside_quantized(&converted);
+                    let ours = converted.cwbvh;
                     let theirs = bvh2_to_cwbvh(&bvh2, max_prims, true, false);
                     let what = format!("{} tris, {preset:?}, ≤ {max_prims}", tris.len());
                     assert_eq!(ours.nodes.len(), theirs.nodes.len(), "{what}");
@@ -675,6 +729,7 @@ mod tests {
             }
         }
         let empty = convert::bvh2_to_cwbvh(&Bvh2::default(), 3, convert::LeafCost::PACKET);
-        assert!(empty.nodes.is_empty() && empty.primitive_indices.is_empty());
+        assert!(empty.cwbvh.nodes.is_empty() && empty.cwbvh.primitive_indices.is_empty());
+        assert!(empty.boxes.is_empty());
     }
 }

@@ -6,6 +6,7 @@ use std::mem::MaybeUninit;
 
 use glam::Vec4;
 use obvhs::{
+    aabb::Aabb,
     bvh2::Bvh2,
     cwbvh::{CwBvh, node::CwBvhNode},
     ray::{Ray, RayHit},
@@ -102,61 +103,27 @@ pub(crate) trait Primitives {
     fn single(&mut self, tmax: f32, leaf: &Single) -> f32;
 }
 
-/// Rounds the exact (f64) plane `x` outward to f32: down for a minimum, up for a maximum.
-fn round_out(x: f64, up: bool) -> f32 {
-    let f = x as f32;
-    let step = |f: f32, up: bool| {
-        // Next float towards ±∞ (f is finite here: planes are within the scene).
-        let bits = f.to_bits();
-        let toward_larger_magnitude = (f >= 0.0) == up;
-        if f == 0.0 {
-            if up {
-                f32::from_bits(1)
-            } else {
-                -f32::from_bits(1)
-            }
-        } else if toward_larger_magnitude {
-            f32::from_bits(bits + 1)
-        } else {
-            f32::from_bits(bits - 1)
-        }
-    };
-    if up && (f as f64) < x || !up && (f as f64) > x {
-        step(f, up)
-    } else {
-        f
-    }
-}
-
 impl WideNode {
-    /// The node of `n`; its leaves become [`Single`]s or packets of `slots`,
-    /// appended to `leaves`.
-    fn from_cwbvh(n: &CwBvhNode, slots: &[SoaTriangle], leaves: &mut Leaves) -> Self {
-        let e = n.compute_extent();
-        let (p, e) = (n.p.to_array(), e.to_array());
-        let q = [
-            [&n.child_min_x, &n.child_max_x],
-            [&n.child_min_y, &n.child_max_y],
-            [&n.child_min_z, &n.child_max_z],
-        ];
+    /// The node of `n` with child boxes `boxes` (the exact boxes of the BVH2
+    /// nodes the CWBVH's children came from, not its 8-bit quantized ones: those
+    /// are up to two grid steps wider per side, and every extra ray they let in
+    /// costs a node or leaf visit); its leaves become [`Single`]s or packets of
+    /// `slots`, appended to `leaves`.
+    fn from_cwbvh(
+        n: &CwBvhNode,
+        boxes: &[Aabb; 8],
+        slots: &[SoaTriangle],
+        leaves: &mut Leaves,
+    ) -> Self {
         let mut planes = [[0.0f32; 8]; 6];
         for a in 0..3 {
-            for side in 0..2 {
-                for (c, plane) in planes[2 * a + side].iter_mut().enumerate() {
-                    *plane = if n.is_child_empty(c) {
-                        // Empty slot: an inverted box, never entered.
-                        if side == 0 {
-                            f32::INFINITY
-                        } else {
-                            f32::NEG_INFINITY
-                        }
-                    } else {
-                        // p + e·q is exact in f64 (e is a power of two, q ≤ 255),
-                        // then rounded outward: the box stays conservative.
-                        let exact = p[a] as f64 + e[a] as f64 * q[a][side][c] as f64;
-                        round_out(exact, side == 1)
-                    };
-                }
+            for c in 0..8 {
+                (planes[2 * a][c], planes[2 * a + 1][c]) = if n.is_child_empty(c) {
+                    // Empty slot: an inverted box, never entered.
+                    (f32::INFINITY, f32::NEG_INFINITY)
+                } else {
+                    (boxes[c].min[a], boxes[c].max[a])
+                };
             }
         }
         let children = std::array::from_fn(|c| {
@@ -424,12 +391,13 @@ pub(crate) struct WideBvh {
 
 impl WideBvh {
     /// `slots`: the triangle of each of `bvh`'s primitive slots.
-    fn from_cwbvh(bvh: &CwBvh, slots: &[SoaTriangle]) -> Self {
+    fn from_cwbvh(bvh: &CwBvh, boxes: &[[Aabb; 8]], slots: &[SoaTriangle]) -> Self {
         let mut leaves = Leaves::default();
         let nodes: Vec<WideNode> = bvh
             .nodes
             .iter()
-            .map(|n| WideNode::from_cwbvh(n, slots, &mut leaves))
+            .zip(boxes)
+            .map(|(n, b)| WideNode::from_cwbvh(n, b, slots, &mut leaves))
             .collect();
         // Depth by a walk from the root (children have larger indices than
         // their parents in obvhs' layout, but the walk does not rely on it).
@@ -685,9 +653,9 @@ impl Accel {
             // Leaf references address 2³⁰ leaves of each kind: beyond that, the
             // binary layout.
             BvhLayout::Cwbvh if triangles.len() < ChildRef::MAX_LEAVES / 2 => {
-                let cw = build::cwbvh(triangles, preset);
+                let build::Converted { cwbvh: cw, boxes } = build::cwbvh(triangles, preset);
                 let slots = slots_of(&cw.primitive_indices);
-                let wide = WideBvh::from_cwbvh(&cw, &slots);
+                let wide = WideBvh::from_cwbvh(&cw, &boxes, &slots);
                 (Accel::Wide(wide), cw.primitive_indices, slots)
             }
             BvhLayout::Cwbvh | BvhLayout::Bvh2 => {
