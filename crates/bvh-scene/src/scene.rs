@@ -72,6 +72,24 @@ fn bvh_scale(positions: &[Vec3]) -> f32 {
     2.0f32.powi(k)
 }
 
+/// `v / |v|`, or `None` where the reciprocal length is not a positive finite
+/// number (zero, subnormal or non-finite `v`): `Vec3::try_normalize`, bit for
+/// bit (the same `1/sqrt(v·v)` times `v`), with its test as two comparisons
+/// (`0 < r < ∞` is false for NaN) instead of a float classification. Helper
+/// of [`Scene::make_hit`].
+#[inline(always)]
+fn unit_or_none(v: Vec3A) -> Option<Vec3A> {
+    let r = 1.0 / v.dot(v).sqrt();
+    (r > 0.0 && r < f32::INFINITY).then(|| v * r)
+}
+
+/// [`unit_or_none`] or zero: `Vec3::normalize_or_zero`, bit for bit. Helper of
+/// [`Scene::make_hit`].
+#[inline(always)]
+fn unit_or_zero(v: Vec3A) -> Vec3A {
+    unit_or_none(v).unwrap_or(Vec3A::ZERO)
+}
+
 fn vec3a(v: Vec3) -> Vec3A {
     Vec3A::from(v)
 }
@@ -452,6 +470,12 @@ impl Scene {
     }
 
     /// `ray` and `t` are in the BVH frame; `vertices` is the slot's triangle.
+    ///
+    /// Inlined into the query (so it is compiled with the query's vector
+    /// width, `bvh::run_avx`) and computed in `Vec3A` lanes: every lane's
+    /// products and sums are those of the `Vec3` formulas, in the same order,
+    /// so the hit is the same bit for bit.
+    #[inline(always)]
     fn make_hit(
         &self,
         ray: &Ray,
@@ -465,15 +489,19 @@ impl Scene {
         let b = sheared.barycentrics(vertices);
         let [i0, i1, i2] = rec.vertices.map(|v| v as usize);
         let g = &self.geometry;
-        let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
+        let (p0, p1, p2) = (
+            vec3a(g.positions[i0]),
+            vec3a(g.positions[i1]),
+            vec3a(g.positions[i2]),
+        );
         let b0 = 1.0 - b.x - b.y;
         // The point from barycentrics, not origin + t·dir: its error is relative to
         // the vertices only, which is what the origin offset is sized for (RT Gems ch. 6).
         let point = p0 * b0 + p1 * b.x + p2 * b.y;
-        let ng = (p1 - p0).cross(p2 - p0).normalize_or_zero();
-        let d = Vec3::from(ray.direction);
-        let ns = g.normals[i0] * b0 + g.normals[i1] * b.x + g.normals[i2] * b.y;
-        let ns = match ns.try_normalize() {
+        let ng = unit_or_zero((p1 - p0).cross(p2 - p0));
+        let ns =
+            vec3a(g.normals[i0]) * b0 + vec3a(g.normals[i1]) * b.x + vec3a(g.normals[i2]) * b.y;
+        let ns = match unit_or_none(ns) {
             Some(n) if n.dot(ng) < 0.0 => -n,
             Some(n) => n,
             None => ng,
@@ -485,10 +513,10 @@ impl Scene {
         };
         Hit {
             t: t / self.scale,
-            point,
-            geometric_normal: ng,
-            front_face: d.dot(ng) < 0.0,
-            shading_normal: ns,
+            point: point.into(),
+            geometric_normal: ng.into(),
+            front_face: ray.direction.dot(ng) < 0.0,
+            shading_normal: ns.into(),
             uv,
             barycentrics: b,
             material: rec.material,
