@@ -12,11 +12,13 @@
 //! - a per-pixel cache of those seeds, filled in dimension order by the
 //!   pixel's first sample and reused by its other samples (the render loop
 //!   draws a pixel's samples one after the other);
-//! - the second dimension's generator matrix as four 256-entry byte tables
-//!   (the map is linear over GF(2): the XOR of the columns of the set bits),
-//!   stored bit-reversed, and the index bit-reversed once per sample: a 2D
-//!   draw reverses bits 3 times instead of 5 (x86-64 has no bit-reverse
-//!   instruction);
+//! - the index bit-reversed once per sample, and the two linear maps (over
+//!   GF(2)) a draw applies to the dimension's permuted index `j` — the bit
+//!   reversal that gives the shuffled index `i = reverse(j)`, and the second
+//!   dimension's generator matrix applied to `i`, bit-reversed — as one set of
+//!   four 256-entry byte tables of `u64` pairs (a linear map is the XOR of the
+//!   columns of the set bits, so four lookups give both): a 2D draw reverses
+//!   bits once (x86-64 has no bit-reverse instruction) instead of 5 times;
 //! - [`SkipSampler`]: a dimension whose value the estimator would not use
 //!   (no emissive triangles, a black environment) is skipped, not computed.
 //!
@@ -71,24 +73,30 @@ const fn sobol_dim1_directions() -> [u32; 32] {
     v
 }
 
-/// `SOBOL_DIM1_BYTES[k][b]` = XOR of the direction numbers `v[8k + j]` over the
-/// set bits `j` of byte `b`: the generator matrix applied to byte `k` of an index.
-const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
+/// `SHUFFLE_BYTES[k][b]`: for the index `j` with only byte `k` set, to `b`,
+/// `reverse(j)` in the low half and `sobol_dim1(reverse(j)).reverse_bits()`
+/// in the high half. Both are linear over GF(2) (a bit permutation, and the
+/// generator matrix between two bit permutations), so for any `j` the XOR of
+/// the entries of its four bytes is the pair for `j` ([`shuffled_pair`]).
+const SHUFFLE_BYTES: [[u64; 256]; 4] = {
     let v = sobol_dim1_directions();
-    let mut t = [[0u32; 256]; 4];
+    let mut t = [[0u64; 256]; 4];
     let mut k = 0;
     while k < 4 {
         let mut b = 0;
         while b < 256 {
-            let mut x = 0u32;
-            let mut j = 0;
-            while j < 8 {
-                if b & (1 << j) != 0 {
-                    x ^= v[8 * k + j];
+            let j = (b as u32) << (8 * k);
+            let i = j.reverse_bits();
+            // sobol_dim1(i): the XOR of the direction numbers of i's set bits.
+            let mut y = 0u32;
+            let mut bit = 0;
+            while bit < 32 {
+                if i & (1 << bit) != 0 {
+                    y ^= v[bit];
                 }
-                j += 1;
+                bit += 1;
             }
-            t[k][b] = x;
+            t[k][b] = (y.reverse_bits() as u64) << 32 | i as u64;
             b += 1;
         }
         k += 1;
@@ -96,36 +104,13 @@ const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
     t
 };
 
-/// [`SOBOL_DIM1_BYTES`] with every entry bit-reversed (reversal is a bit
-/// permutation, so it commutes with the XOR of columns).
-const SOBOL_DIM1_BYTES_REVERSED: [[u32; 256]; 4] = {
-    let mut t = SOBOL_DIM1_BYTES;
-    let mut k = 0;
-    while k < 4 {
-        let mut b = 0;
-        while b < 256 {
-            t[k][b] = t[k][b].reverse_bits();
-            b += 1;
-        }
-        k += 1;
-    }
-    t
-};
-
-fn byte_table_product(table: &[[u32; 256]; 4], index: u32) -> u32 {
-    let [b0, b1, b2, b3] = index.to_le_bytes();
-    table[0][b0 as usize] ^ table[1][b1 as usize] ^ table[2][b2 as usize] ^ table[3][b3 as usize]
-}
-
-/// Second Sobol dimension of `index`: equals `brdf::sampler::sobol_dim1(index)`.
-#[cfg(test)]
-fn sobol_dim1(index: u32) -> u32 {
-    byte_table_product(&SOBOL_DIM1_BYTES, index)
-}
-
-/// `sobol_dim1(index).reverse_bits()`.
-fn sobol_dim1_reversed(index: u32) -> u32 {
-    byte_table_product(&SOBOL_DIM1_BYTES_REVERSED, index)
+/// `(reverse(j), sobol_dim1(reverse(j)).reverse_bits())` packed low/high, from
+/// [`SHUFFLE_BYTES`].
+#[inline(always)]
+fn shuffled_pair(j: u32) -> u64 {
+    let [b0, b1, b2, b3] = j.to_le_bytes();
+    let t = &SHUFFLE_BYTES;
+    t[0][b0 as usize] ^ t[1][b1 as usize] ^ t[2][b2 as usize] ^ t[3][b3 as usize]
 }
 
 /// A [`Sampler`] that can pass over a dimension without computing its value.
@@ -194,13 +179,8 @@ impl PixelSobol {
         }
     }
 
-    /// `nested_uniform_scramble(index, s_index)`: the dimension's shuffled index.
-    fn shuffled_index(&self, s_index: u32) -> u32 {
-        laine_karras(self.index_reversed, s_index).reverse_bits()
-    }
-
     /// The seeds of the current dimension; advances the dimension.
-    #[inline]
+    #[inline(always)]
     fn dimension_seeds(&mut self) -> [u32; 3] {
         let d = self.dimension;
         self.dimension = d.wrapping_add(1);
@@ -239,22 +219,25 @@ impl Sampler for PixelSobol {
     }
 
     // brdf: x = nested_uniform_scramble(i.reverse_bits(), s_x) = reverse(lk(i, s_x)).
-    #[inline]
+    #[inline(always)]
     fn next_1d(&mut self) -> f32 {
         let [s_index, s_x, _] = self.dimension_seeds();
-        let i = self.shuffled_index(s_index);
+        // i = nested_uniform_scramble(index, s_index) = reverse(lk(reverse(index), s_index)).
+        let i = shuffled_pair(laine_karras(self.index_reversed, s_index)) as u32;
         to_unit_f32(laine_karras(i, s_x).reverse_bits())
     }
 
     // brdf: y = nested_uniform_scramble(sobol_dim1(i), s_y) = reverse(lk(reverse(sobol_dim1(i)), s_y)).
-    #[inline]
+    #[inline(always)]
     fn next_2d(&mut self) -> Vec2 {
         let [s_index, s_x, s_y] = self.dimension_seeds();
-        let i = self.shuffled_index(s_index);
+        // i = reverse(j) (`shuffled_index`) and the reversed second
+        // coordinate from the same four table lookups.
+        let pair = shuffled_pair(laine_karras(self.index_reversed, s_index));
         // Both coordinates' reversals in one 64-bit reversal: reversing
         // `hi << 32 | lo` gives `reverse(lo) << 32 | reverse(hi)`.
-        let x = laine_karras(i, s_x);
-        let y = laine_karras(sobol_dim1_reversed(i), s_y);
+        let x = laine_karras(pair as u32, s_x);
+        let y = laine_karras((pair >> 32) as u32, s_y);
         let r = (u64::from(y) << 32 | u64::from(x)).reverse_bits();
         Vec2::new(to_unit_f32((r >> 32) as u32), to_unit_f32(r as u32))
     }
@@ -281,7 +264,7 @@ mod tests {
     }
 
     #[test]
-    fn dim1_tables_equal_the_bit_loop() {
+    fn shuffle_tables_equal_the_bit_loops() {
         assert_eq!(
             laine_karras(0x1234_5678, 99).reverse_bits(),
             nested_uniform_scramble(0x1e6a_2c48, 99)
@@ -289,13 +272,19 @@ mod tests {
         let mut st = 7u64;
         let edge = [0, 1, 2, 3, 255, 256, 65535, 1 << 31, u32::MAX];
         let random = (0..10_000).map(|_| splitmix(&mut st) as u32);
-        for i in edge
+        for j in edge
             .into_iter()
             .chain((0..4096).map(|i| i as u32))
             .chain(random)
         {
-            assert_eq!(sobol_dim1(i), brdf::sampler::sobol_dim1(i), "index {i:#x}");
-            assert_eq!(sobol_dim1_reversed(i), sobol_dim1(i).reverse_bits());
+            let pair = shuffled_pair(j);
+            let i = j.reverse_bits();
+            assert_eq!(pair as u32, i, "j {j:#x}");
+            assert_eq!(
+                (pair >> 32) as u32,
+                brdf::sampler::sobol_dim1(i).reverse_bits(),
+                "j {j:#x}"
+            );
         }
     }
 
