@@ -95,7 +95,7 @@ use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::BuildPreset;
 
-pub(crate) use convert::Converted;
+pub(crate) use convert::{Children, Converted};
 
 /// The obvhs presets, except `Medium` (the default): obvhs' `medium_build` with
 /// PLOC search distance 6 instead of 14 and distance 1 for the first 5 merge
@@ -186,13 +186,25 @@ fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
     bvh2
 }
 
-/// The CWBVH (Ylitie et al. 2017) of `triangles`, leaves of at most 3 primitives.
+/// The most primitives in a wide BVH leaf: one 4-wide packet (`Tri4`).
+///
+/// The CWBVH node's 3-bit unary count stops at 3; leaves of 4 are described by
+/// [`Children::leaves`] instead. Measured against 3 (`render rays`, best of 5,
+/// one thread, same minute, load ~2.3): the 10⁶-triangle sphere's nodes fall
+/// from 98,833 to 69,143 and its memory by 3 %; random rays +13–15 % (1.20–1.24
+/// → 1.38–1.39 Mrays/s), primary +6 %; bunny random +17 % (4.34–4.37 →
+/// 5.08), primary +1.5 %; the instructions per ray fell by only 1–2 %
+/// (callgrind), so the gain is fewer cache misses in a smaller tree.
+const MAX_LEAF: u32 = 4;
+
+/// The CWBVH (Ylitie et al. 2017) of `triangles`, leaves of at most
+/// [`MAX_LEAF`] primitives.
 pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> Converted {
     let config = params(preset);
     let bvh2 = ploc_bvh2(triangles, &config);
     convert::bvh2_to_cwbvh(
         &bvh2,
-        config.max_prims_per_leaf.clamp(1, 3),
+        config.max_prims_per_leaf.clamp(1, MAX_LEAF),
         convert::LeafCost::PACKET,
     )
 }
@@ -281,18 +293,36 @@ mod convert {
     #[derive(Default)]
     struct Out {
         nodes: Vec<CwBvhNode>,
-        /// Each node's eight child boxes, exact (the CWBVH's 8-bit boxes are
-        /// conservative but up to 2/255 of the node's extent wider per side);
-        /// empty slots hold [`Aabb::empty`].
-        boxes: Vec<[Aabb; 8]>,
+        children: Vec<Children>,
         prims: Vec<u32>,
     }
 
-    /// A CWBVH and the exact child boxes of its nodes (index-aligned with
-    /// `cwbvh.nodes`).
+    /// What the CWBVH's 80-byte node leaves out about its eight children.
+    #[derive(Clone, Copy, Debug)]
+    pub(crate) struct Children {
+        /// The exact child boxes (the CWBVH's 8-bit boxes are conservative but
+        /// up to 2/255 of the node's extent wider per side); empty slots hold
+        /// [`Aabb::empty`].
+        pub(crate) boxes: [Aabb; 8],
+        /// For a leaf child: (offset from the node's `primitive_base_idx`,
+        /// primitive count); (0, 0) for an inner or empty one. Leaves of 4 do
+        /// not fit the CWBVH's 3-bit unary count.
+        pub(crate) leaves: [(u8, u8); 8],
+    }
+
+    impl Default for Children {
+        fn default() -> Self {
+            Children {
+                boxes: [Aabb::empty(); 8],
+                leaves: [(0, 0); 8],
+            }
+        }
+    }
+
+    /// A CWBVH and what its nodes leave out (index-aligned with `cwbvh.nodes`).
     pub(crate) struct Converted {
         pub(crate) cwbvh: CwBvh,
-        pub(crate) boxes: Vec<[Aabb; 8]>,
+        pub(crate) children: Vec<Children>,
     }
 
     /// The SAH cost of a leaf of `n` primitives per unit of box half-area,
@@ -303,7 +333,7 @@ mod convert {
         #[cfg(test)]
         PerPrimitive(f32),
         /// `single` for one triangle (the scalar test), `packet` per 4-wide
-        /// test of up to 3 triangles (the `Tri4` leaves of `bvh.rs`).
+        /// test of up to 4 triangles (the `Tri4` leaves of `bvh.rs`).
         Packets { single: f32, packet: f32 },
     }
 
@@ -313,7 +343,10 @@ mod convert {
         /// scalar leaf ≈ 45, a packet leaf ≈ 65. Against obvhs' 0.3 per
         /// primitive it cut the bunny's nodes 7,126 → 6,640 and its traversal
         /// instructions by 1 % (primary and random rays); (0.6, 0.65) gave the
-        /// same: the tree is not sensitive to these weights.
+        /// same: the tree is not sensitive to these weights. (Rechecked with
+        /// leaves of 4 under load 3: (0.5, 0.5), (0.5, 0.6), (0.5, 0.9),
+        /// (0.3, 0.6) and (0.7, 0.72) moved the node count by < 3 % and the
+        /// rays/s within the machine's noise.)
         pub(crate) const PACKET: LeafCost = LeafCost::Packets {
             single: 0.5,
             packet: 0.72,
@@ -326,7 +359,7 @@ mod convert {
                 LeafCost::Packets { single, packet } => match n {
                     0 => 0.0,
                     1 => single,
-                    n => packet * n.div_ceil(3) as f32,
+                    n => packet * n.div_ceil(4) as f32,
                 },
             }
         }
@@ -340,7 +373,7 @@ mod convert {
         if bvh2.nodes.is_empty() {
             return Converted {
                 cwbvh: CwBvh::default(),
-                boxes: Vec::new(),
+                children: Vec::new(),
             };
         }
         let mut directions = [Vec3A::ZERO; 8];
@@ -369,7 +402,7 @@ mod convert {
                 exact_node_aabbs: None,
                 uses_spatial_splits: bvh2.uses_spatial_splits,
             },
-            boxes: out.boxes,
+            children: out.children,
         }
     }
 
@@ -519,7 +552,7 @@ mod convert {
         fn subtree(&self, id: usize, depth: u32) -> Out {
             let mut out = Out::default();
             out.nodes.push(CwBvhNode::default());
-            out.boxes.push([Aabb::empty(); 8]);
+            out.children.push(Children::default());
             self.emit(&mut out, 0, id, depth);
             out
         }
@@ -551,7 +584,7 @@ mod convert {
                     continue;
                 }
                 let child_aabb = self.nodes[child as usize].aabb();
-                out.boxes[slot][i] = *child_aabb;
+                out.children[slot].boxes[i] = *child_aabb;
                 let lo = ((child_aabb.min - aabb.min) * rcp_e)
                     .floor()
                     .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
@@ -570,7 +603,8 @@ mod convert {
                     internal += 1;
                 } else {
                     let n = self.push_primitives(child as usize, &mut out.prims);
-                    debug_assert!((1..=3).contains(&n), "leaf of {n} primitives");
+                    debug_assert!((1..=4).contains(&n), "leaf of {n} primitives");
+                    out.children[slot].leaves[i] = (num_primitives as u8, n as u8);
                     // Unary primitive count in the top 3 bits, offset below.
                     node.child_meta[i] =
                         num_primitives as u8 | ((((1u32 << n.min(3)) - 1) << 5) as u8);
@@ -579,7 +613,7 @@ mod convert {
             }
             let base = out.nodes.len();
             out.nodes.resize(base + internal, CwBvhNode::default());
-            out.boxes.resize(base + internal, [Aabb::empty(); 8]);
+            out.children.resize(base + internal, Children::default());
             out.nodes[slot] = node;
 
             let inner = children
@@ -617,8 +651,8 @@ mod convert {
         };
         out.nodes[slot] = fix(sub.nodes[0]);
         out.nodes.extend(sub.nodes[1..].iter().map(|&n| fix(n)));
-        out.boxes[slot] = sub.boxes[0];
-        out.boxes.extend_from_slice(&sub.boxes[1..]);
+        out.children[slot] = sub.children[0];
+        out.children.extend_from_slice(&sub.children[1..]);
         out.prims.extend_from_slice(&sub.prims);
     }
 }
@@ -677,10 +711,21 @@ mod tests {
     /// grid steps (the node's `e`) inside each plane, and exactly the empty
     /// slots are empty: they are the boxes the quantization rounded outward.
     fn exact_boxes_inside_quantized(c: &convert::Converted) {
-        assert_eq!(c.boxes.len(), c.cwbvh.nodes.len());
-        for (n, boxes) in c.cwbvh.nodes.iter().zip(&c.boxes) {
+        assert_eq!(c.children.len(), c.cwbvh.nodes.len());
+        for (n, children) in c.cwbvh.nodes.iter().zip(&c.children) {
             let (p, e) = (n.p, n.compute_extent());
-            for (k, b) in boxes.iter().enumerate() {
+            for (k, b) in children.boxes.iter().enumerate() {
+                let (offset, count) = children.leaves[k];
+                if n.is_leaf(k) && !n.is_child_empty(k) {
+                    // The CWBVH's count saturates at 3 (leaves of 4).
+                    let (first, len) = n.child_primitives(k);
+                    assert_eq!(
+                        (first, len),
+                        (n.primitive_base_idx + offset as u32, count.min(3) as u32)
+                    );
+                } else {
+                    assert_eq!((offset, count), (0, 0));
+                }
                 if n.is_child_empty(k) {
                     assert!(b.min.x > b.max.x, "slot {k} empty but its box is not");
                     continue;
@@ -730,6 +775,44 @@ mod tests {
         }
         let empty = convert::bvh2_to_cwbvh(&Bvh2::default(), 3, convert::LeafCost::PACKET);
         assert!(empty.cwbvh.nodes.is_empty() && empty.cwbvh.primitive_indices.is_empty());
-        assert!(empty.boxes.is_empty());
+        assert!(empty.children.is_empty());
+    }
+
+    /// Leaves of 4 (beyond the CWBVH's 3-bit count): the leaf ranges of
+    /// [`Children::leaves`] tile `primitive_indices` exactly, in order, every
+    /// triangle once, each leaf inside its box; and leaves of 4 do occur.
+    #[test]
+    fn leaves_of_four_tile_the_primitives() {
+        let tris = mesh(90, 3000);
+        let bvh2 = ploc_bvh2(&tris, &params(BuildPreset::Medium));
+        let c = convert::bvh2_to_cwbvh(&bvh2, MAX_LEAF, convert::LeafCost::PACKET);
+        exact_boxes_inside_quantized(&c);
+        let mut ranges = Vec::new();
+        for (n, children) in c.cwbvh.nodes.iter().zip(&c.children) {
+            for (k, &(offset, count)) in children.leaves.iter().enumerate() {
+                if count == 0 {
+                    continue;
+                }
+                assert!(count as u32 <= MAX_LEAF);
+                let first = (n.primitive_base_idx + offset as u32) as usize;
+                let b = &children.boxes[k];
+                for &i in &c.cwbvh.primitive_indices[first..first + count as usize] {
+                    let t = tris[i as usize].aabb();
+                    assert!(b.min.cmple(t.min).all() && t.max.cmple(b.max).all());
+                }
+                ranges.push((first, count as usize));
+            }
+        }
+        ranges.sort_unstable();
+        let mut next = 0;
+        for &(first, count) in &ranges {
+            assert_eq!(first, next, "leaf ranges leave a gap or overlap");
+            next += count;
+        }
+        assert_eq!(next, tris.len());
+        let mut seen = c.cwbvh.primitive_indices.clone();
+        seen.sort_unstable();
+        assert!(seen.iter().copied().eq(0..tris.len() as u32));
+        assert!(ranges.iter().any(|&(_, n)| n == 4), "no leaf of 4");
     }
 }

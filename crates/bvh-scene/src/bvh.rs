@@ -6,7 +6,6 @@ use std::mem::MaybeUninit;
 
 use glam::Vec4;
 use obvhs::{
-    aabb::Aabb,
     bvh2::Bvh2,
     cwbvh::{CwBvh, node::CwBvhNode},
     ray::{Ray, RayHit},
@@ -111,7 +110,7 @@ impl WideNode {
     /// `slots`, appended to `leaves`.
     fn from_cwbvh(
         n: &CwBvhNode,
-        boxes: &[Aabb; 8],
+        info: &build::Children,
         slots: &[SoaTriangle],
         leaves: &mut Leaves,
     ) -> Self {
@@ -122,16 +121,17 @@ impl WideNode {
                     // Empty slot: an inverted box, never entered.
                     (f32::INFINITY, f32::NEG_INFINITY)
                 } else {
-                    (boxes[c].min[a], boxes[c].max[a])
+                    (info.boxes[c].min[a], info.boxes[c].max[a])
                 };
             }
         }
         let children = std::array::from_fn(|c| {
             if n.is_child_empty(c) {
                 ChildRef::default()
-            } else if n.is_leaf(c) {
-                let (first, count) = n.child_primitives(c);
-                let (first, count) = (first as usize, count as usize);
+            } else if info.leaves[c].1 > 0 {
+                let (offset, count) = info.leaves[c];
+                let first = (n.primitive_base_idx + offset as u32) as usize;
+                let count = count as usize;
                 if count == 1 {
                     leaves.singles.push(Single {
                         first: first as u32,
@@ -333,7 +333,7 @@ pub(crate) struct Found {
 }
 
 /// A wide BVH's leaves: single triangles (one cache line each) and packets of
-/// 2–3 (three lines), each cache-line aligned.
+/// 2–4 (three lines), each cache-line aligned.
 #[derive(Default)]
 struct Leaves {
     singles: Vec<Single>,
@@ -391,12 +391,12 @@ pub(crate) struct WideBvh {
 
 impl WideBvh {
     /// `slots`: the triangle of each of `bvh`'s primitive slots.
-    fn from_cwbvh(bvh: &CwBvh, boxes: &[[Aabb; 8]], slots: &[SoaTriangle]) -> Self {
+    fn from_cwbvh(bvh: &CwBvh, children: &[build::Children], slots: &[SoaTriangle]) -> Self {
         let mut leaves = Leaves::default();
         let nodes: Vec<WideNode> = bvh
             .nodes
             .iter()
-            .zip(boxes)
+            .zip(children)
             .map(|(n, b)| WideNode::from_cwbvh(n, b, slots, &mut leaves))
             .collect();
         // Depth by a walk from the root (children have larger indices than
@@ -653,9 +653,12 @@ impl Accel {
             // Leaf references address 2³⁰ leaves of each kind: beyond that, the
             // binary layout.
             BvhLayout::Cwbvh if triangles.len() < ChildRef::MAX_LEAVES / 2 => {
-                let build::Converted { cwbvh: cw, boxes } = build::cwbvh(triangles, preset);
+                let build::Converted {
+                    cwbvh: cw,
+                    children,
+                } = build::cwbvh(triangles, preset);
                 let slots = slots_of(&cw.primitive_indices);
-                let wide = WideBvh::from_cwbvh(&cw, &boxes, &slots);
+                let wide = WideBvh::from_cwbvh(&cw, &children, &slots);
                 (Accel::Wide(wide), cw.primitive_indices, slots)
             }
             BvhLayout::Cwbvh | BvhLayout::Bvh2 => {
@@ -848,6 +851,8 @@ mod tests {
         else {
             panic!("the CWBVH layout builds a wide BVH");
         };
+        // Leaves of 4 (a full packet) are among those traversed.
+        assert!(bvh.leaves.packets.iter().any(|p| p.count == 4));
         let mut isas = vec![Isa::Portable];
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx") {

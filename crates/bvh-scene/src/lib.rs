@@ -56,7 +56,7 @@
 //! stays portable) or two SSE/NEON halves, bit-identical; explicit child
 //! references; a stack of (child, entry distance) visited nearest first, one- and
 //! two-hit nodes without sorting, entries beyond the closest hit skipped on pop
-//! (Embree's single-ray scheme). Leaves of 2–3 triangles are 4-wide packets
+//! (Embree's single-ray scheme). Leaves of 2–4 triangles are 4-wide packets
 //! tested at once, single triangles the scalar test, both the watertight test of
 //! Woop, Benthin and Wald (2013) with the same operations in the same order.
 //! The whole query (ray setup, traversal, tests, hit data) is compiled once per

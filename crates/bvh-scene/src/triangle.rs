@@ -153,8 +153,7 @@ pub(crate) struct Single {
     pub(crate) tri: SoaTriangle,
 }
 
-/// Four triangles in SIMD lanes, for one BVH leaf of 2–3 (the CWBVH has at
-/// most 3 primitives per leaf): `p[a][v]` holds coordinate `a` of vertex `v`
+/// Four triangles in SIMD lanes, for one BVH leaf of 2–4: `p[a][v]` holds coordinate `a` of vertex `v`
 /// of the four triangles. Lanes `count..4` repeat lane 0 and are masked off.
 /// Three cache lines.
 #[derive(Clone, Copy, Debug)]
