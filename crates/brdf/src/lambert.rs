@@ -56,6 +56,16 @@ impl Bsdf for Lambert {
         })
     }
 
+    #[inline]
+    fn eval_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+        // One hemisphere test for both.
+        if same_upper_hemisphere(wo, wi) {
+            (self.rho * FRAC_1_PI, warp::cosine_hemisphere_pdf(wi.z))
+        } else {
+            (Vec3::ZERO, 0.0)
+        }
+    }
+
     fn albedo_hint(&self) -> Vec3 {
         self.rho
     }

@@ -163,6 +163,15 @@ impl Bsdf for Material {
             Material::Mix(m) => m.sample(wo, uc, u),
         }
     }
+    #[inline]
+    fn eval_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+        match self {
+            Material::Lambert(m) => m.eval_pdf(wo, wi),
+            Material::PhongMirror(m) => m.eval_pdf(wo, wi),
+            Material::BlinnPhong(m) => m.eval_pdf(wo, wi),
+            Material::Mix(m) => m.eval_pdf(wo, wi),
+        }
+    }
     fn albedo_hint(&self) -> Vec3 {
         match self {
             Material::Lambert(m) => m.albedo_hint(),

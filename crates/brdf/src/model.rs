@@ -41,6 +41,12 @@ pub trait Bsdf {
     /// model here, an upper bound for `wo` off the normal (tested on a grid).
     fn albedo_hint(&self) -> Vec3;
 
+    /// `(eval(wo, wi), pdf(wo, wi))`, bit-identical to the two calls, for the MIS
+    /// weight of a light sample (a closed enum dispatches once for both).
+    fn eval_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+        (self.eval(wo, wi), self.pdf(wo, wi))
+    }
+
     /// What a point light of unit intensity at unit distance contributes:
     /// `f(wo, wi) · cos θ'` (LECTURE.md, "How the two forms meet": the integral collapses
     /// to `R(P,V,V'_i) · I_i · cos θ'_i / D_i²`).

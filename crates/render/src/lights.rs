@@ -5,7 +5,7 @@
 //! (W/sr), directional is irradiance (W/m²), emission is radiance.
 
 use bvh_scene::{AreaLight, Light, Scene};
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec3A};
 
 use brdf::Distribution1D;
 use brdf::warp::sample_uniform_triangle;
@@ -91,19 +91,20 @@ pub fn punctual_at(light: &Light, p: Vec3) -> Option<PunctualSample> {
     }
 }
 
-/// A point sampled on an emissive triangle.
+/// A point sampled on an emissive triangle (vectors in `Vec3A` lanes, as the
+/// path tracer uses them).
 #[derive(Clone, Copy, Debug)]
 pub struct AreaSample {
     /// Index into [`LightSet::area`].
     pub light: usize,
-    pub point: Vec3,
+    pub point: Vec3A,
     /// Unit geometric normal of the emitter.
-    pub normal: Vec3,
-    pub wi: Vec3,
+    pub normal: Vec3A,
+    pub wi: Vec3A,
     pub distance: f32,
     /// Emitted radiance towards the shading point (zero from the back face of a
     /// one-sided emitter).
-    pub radiance: Vec3,
+    pub radiance: Vec3A,
     /// Per solid angle at the shading point.
     pub pdf: f32,
 }
@@ -121,16 +122,16 @@ pub struct LightSet {
 }
 
 /// One emissive triangle as [`LightSet::sample_area`] and [`LightSet::area_pdf`]
-/// read it (one cache line or two instead of five arrays).
+/// read it (two cache lines instead of five arrays), in `Vec3A` lanes.
 #[derive(Clone, Copy, Debug)]
 struct Emitter {
     /// Vertex 0 and the edges to vertices 1 and 2.
-    v0: Vec3,
-    e1: Vec3,
-    e2: Vec3,
+    v0: Vec3A,
+    e1: Vec3A,
+    e2: Vec3A,
     /// Unit geometric normal.
-    normal: Vec3,
-    radiance: Vec3,
+    normal: Vec3A,
+    radiance: Vec3A,
     /// `pmf / area`: the density per unit area of a point on this triangle.
     pdf_area: f32,
     double_sided: bool,
@@ -174,11 +175,11 @@ impl LightSet {
             .map(|(i, a)| {
                 let [v0, v1, v2] = scene.triangle(a.primitive);
                 Emitter {
-                    v0,
-                    e1: v1 - v0,
-                    e2: v2 - v0,
-                    normal: scene.triangle_normal(a.primitive),
-                    radiance: a.radiance,
+                    v0: v0.into(),
+                    e1: (v1 - v0).into(),
+                    e2: (v2 - v0).into(),
+                    normal: scene.triangle_normal(a.primitive).into(),
+                    radiance: a.radiance.into(),
                     pdf_area: area_distribution.pmf(i) / a.area,
                     double_sided: a.double_sided,
                     textured: scene
@@ -229,7 +230,10 @@ impl LightSet {
     /// measured 1.5 % slower here than the square-root map (its `u₀ < u₁`
     /// branch is unpredictable), so the latter is used. The density
     /// is converted to solid angle by `d² / |cos θ_l|` (pbrt-v4 §12.3.2, eq. 12.7).
-    pub fn sample_area(&self, p: Vec3, u: Vec2) -> Option<AreaSample> {
+    ///
+    /// In `Vec3A` lanes: each lane computes what the `Vec3` formulas compute.
+    #[inline]
+    pub fn sample_area(&self, p: Vec3A, u: Vec2) -> Option<AreaSample> {
         if self.emitters.is_empty() {
             return None;
         }
@@ -255,7 +259,7 @@ impl LightSet {
         let radiance = if cos_l > 0.0 || e.double_sided {
             e.radiance
         } else {
-            Vec3::ZERO
+            Vec3A::ZERO
         };
         let pdf = e.pdf_area * d2 / abs_cos;
         pdf.is_finite().then_some(AreaSample {
@@ -275,7 +279,7 @@ impl LightSet {
         let Some(e) = self.emitters.get(light) else {
             return 0.0;
         };
-        let v = q - p;
+        let v = Vec3A::from(q - p);
         let d2 = v.length_squared();
         if !(d2 > 0.0) {
             return 0.0;

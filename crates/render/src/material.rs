@@ -144,6 +144,10 @@ impl PhysicalBsdf {
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         self.material.pdf(wo, wi)
     }
+    /// `(self.eval(wo, wi), self.pdf(wo, wi))` in one dispatch.
+    pub fn eval_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+        self.material.eval_pdf(wo, wi)
+    }
     pub fn sample(&self, wo: Vec3, uc: f32, u: glam::Vec2) -> Option<brdf::BsdfSample> {
         self.material.sample(wo, uc, u)
     }

@@ -39,6 +39,13 @@ fn reciprocal_non_negative_and_zero_below_horizon() {
                     (fab - fba).abs().max_element() <= tol,
                     "{name}: f({a},{b}) = {fab} ≠ f({b},{a}) = {fba}"
                 );
+                // eval_pdf is the two calls, bit for bit (both sides of the horizon).
+                let (f, p) = m.eval_pdf(a, b);
+                assert_eq!(
+                    (f, p.to_bits()),
+                    (fab, m.pdf(a, b).to_bits()),
+                    "{name}: eval_pdf({a}, {b})"
+                );
                 if a.z <= 0.0 || b.z <= 0.0 {
                     assert_eq!(fab, Vec3::ZERO, "{name}: non-zero below the horizon");
                     assert_eq!(m.pdf(a, b), 0.0, "{name}: pdf below the horizon");

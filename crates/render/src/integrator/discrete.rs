@@ -25,19 +25,19 @@ pub(super) fn li(ctx: &SceneContext, ray: &Ray, counters: &mut Counters) -> Samp
         return SampleResult::miss(ctx.environment.radiance(dir));
     };
     let mat = ctx.materials.at(ctx.scene, &hit);
-    let sp = ShadingPoint::new(&hit, dir);
+    let sp = ShadingPoint::new(&hit, ray.direction);
     let wo = sp.wo_local();
     let lec = &mat.lecture;
     // I = Ia·Ka (LECTURE.md, "Ambient") plus what the surface emits.
     let mut l = ctx.ambient * lec.ka + ctx.scene.emission(&hit);
     for light in &ctx.lights.punctual {
-        let Some(ps) = punctual_at(light, sp.p) else {
+        let Some(ps) = punctual_at(light, sp.p.into()) else {
             continue;
         };
-        if !sp.same_side(ps.wi) {
+        if !sp.same_side(ps.wi.into()) {
             continue;
         }
-        let wi = sp.frame.to_local(ps.wi);
+        let wi = sp.frame.to_local(ps.wi.into());
         let bracket = lec.classic_bracket(wo, wi);
         if bracket.max_element() <= 0.0 {
             continue;
@@ -47,10 +47,11 @@ pub(super) fn li(ctx: &SceneContext, ray: &Ray, counters: &mut Counters) -> Samp
             let t_max = ps
                 .distance
                 .map_or(f32::INFINITY, |d| d * (1.0 - SHADOW_EPS));
-            if ctx
-                .scene
-                .occluded(offset_origin(sp.p, sp.ng, ps.wi), ps.wi, t_max)
-            {
+            if ctx.scene.occluded(
+                offset_origin(sp.p.into(), sp.ng.into(), ps.wi),
+                ps.wi,
+                t_max,
+            ) {
                 continue;
             }
         }

@@ -33,7 +33,7 @@ pub(super) fn li<S: Sampler>(
         return SampleResult::miss(ctx.environment.radiance(dir));
     };
     let mat = ctx.materials.at(ctx.scene, &hit);
-    let sp = ShadingPoint::new(&hit, dir);
+    let sp = ShadingPoint::new(&hit, ray.direction);
     let wo = sp.wo_local();
     let mut l = ctx.scene.emission(&hit);
     let uc = sampler.next_1d();
@@ -54,10 +54,10 @@ pub(super) fn li<S: Sampler>(
         let f = mat.bsdf.eval(wo, wi_local);
         if pdf > 0.0 && wi_local.z > 0.0 && sp.same_side(wi) && f.max_element() > 0.0 {
             counters.rays += 1;
-            let next = spawn_ray(sp.p, sp.ng, wi);
+            let next = spawn_ray(sp.p.into(), sp.ng.into(), wi.into());
             let li = match ctx.scene.intersect(&next) {
                 Some(h2) => ctx.scene.emission(&h2),
-                None => ctx.environment.radiance(wi),
+                None => ctx.environment.radiance(wi.into()),
             };
             // R·L·cos θ' / p.
             l += f * li * (wi_local.z / pdf);

@@ -27,6 +27,7 @@ use super::{
     Counters, Depth, SHADOW_EPS, SampleResult, SceneContext, first_hit_aovs, power_heuristic,
 };
 use crate::lights::{AreaSample, punctual_at};
+use crate::material::PhysicalBsdf;
 use crate::sampler::SkipSampler;
 
 /// Bounces before Russian roulette starts.
@@ -41,22 +42,25 @@ pub(super) fn li<S: SkipSampler>(
     counters: &mut Counters,
     depth: Depth,
 ) -> SampleResult {
-    let mut l = Vec3::ZERO;
-    let mut beta = Vec3::ONE;
+    // Radiance and throughput in `Vec3A` lanes (the `Vec3` products lane by lane).
+    let mut l = Vec3A::ZERO;
+    let mut beta = Vec3A::ONE;
     let mut ray = *camera_ray;
     let mut first: Option<SampleResult> = None;
     // Vertex the current ray left from and the BSDF pdf that chose its direction.
     let mut prev: Option<(Vec3, f32)> = None;
     let mut bounce = 0u32;
+    // Rays traced, added to `counters` once.
+    let mut rays = 0u64;
     // Constants of the scene, read once per path.
     let has_area = ctx.lights.has_area();
     let env_black = ctx.environment.is_black();
     loop {
-        counters.rays += 1;
-        let dir = Vec3::from(ray.direction);
+        rays += 1;
         let Some(hit) = ctx.scene.intersect(&ray) else {
             if !env_black {
-                let le = ctx.environment.radiance(dir);
+                let dir = Vec3::from(ray.direction);
+                let le = Vec3A::from(ctx.environment.radiance(dir));
                 if le.max_element() > 0.0 {
                     let w = match prev {
                         None => 1.0,
@@ -68,49 +72,50 @@ pub(super) fn li<S: SkipSampler>(
             break;
         };
         let bsdf = ctx.materials.bsdf_at(ctx.scene, &hit);
+        let bsdf: &PhysicalBsdf = &bsdf;
         if first.is_none() {
             first = Some(first_hit_aovs(Vec3::ZERO, &hit, bsdf.albedo()));
         }
-        // Emission found by the camera ray or by BSDF sampling.
-        let le = if ctx.materials.may_emit(hit.material) {
-            ctx.scene.emission(&hit)
-        } else {
-            Vec3::ZERO
-        };
-        if le.max_element() > 0.0 {
-            let w = match (prev, ctx.lights.area_index(hit.primitive)) {
-                (Some((p_prev, bsdf_pdf)), Some(light)) => {
-                    power_heuristic(bsdf_pdf, ctx.lights.area_pdf(light, p_prev, hit.point))
-                }
-                _ => 1.0,
-            };
-            l += beta * le * w;
+        // Emission found by the camera ray or by BSDF sampling (none on
+        // materials with a zero emissive factor).
+        if ctx.materials.may_emit(hit.material) {
+            let le = Vec3A::from(ctx.scene.emission(&hit));
+            if le.max_element() > 0.0 {
+                let w = match (prev, ctx.lights.area_index(hit.primitive)) {
+                    (Some((p_prev, bsdf_pdf)), Some(light)) => {
+                        power_heuristic(bsdf_pdf, ctx.lights.area_pdf(light, p_prev, hit.point))
+                    }
+                    _ => 1.0,
+                };
+                l += beta * le * w;
+            }
         }
         // Segments so far: bounce + 1. Anything more makes segment bounce + 2.
         if !depth.allows(bounce + 2) || bsdf.is_black() {
             break;
         }
-        let sp = ShadingPoint::new(&hit, dir);
+        let sp = ShadingPoint::new(&hit, ray.direction);
         let wo = sp.wo_local();
         // Every ray leaving this vertex passes `same_side` first, so it leaves on
         // `sp.ng`'s side: all share this offset origin (what `offset_origin`
         // would return for each, bit for bit).
-        let origin = bvh_scene::offset_ray_origin(sp.p, sp.ng);
+        let origin = bvh_scene::offset_ray_origin(sp.p.into(), sp.ng.into());
 
         // Next-event estimation: delta lights, exactly.
         for light in &ctx.lights.punctual {
-            let Some(ps) = punctual_at(light, sp.p) else {
+            let Some(ps) = punctual_at(light, sp.p.into()) else {
                 continue;
             };
-            if !sp.same_side(ps.wi) {
+            let ps_wi = Vec3A::from(ps.wi);
+            if !sp.same_side(ps_wi) {
                 continue;
             }
-            let wi = sp.frame.to_local(ps.wi);
+            let wi = sp.frame.to_local(ps_wi);
             let f = bsdf.eval(wo, wi);
             if f.max_element() <= 0.0 {
                 continue;
             }
-            counters.rays += 1;
+            rays += 1;
             let t_max = ps
                 .distance
                 .map_or(f32::INFINITY, |d| d * (1.0 - SHADOW_EPS));
@@ -119,7 +124,7 @@ pub(super) fn li<S: SkipSampler>(
             }
             // Point/spot: E = I/d²; directional: E = irradiance.
             let li = ps.distance.map_or(ps.intensity, |d| ps.intensity / (d * d));
-            l += beta * f * li * wi.z;
+            l += beta * Vec3A::from(f) * Vec3A::from(li) * wi.z;
         }
         // One emissive triangle, MIS against the BSDF. Without emissive
         // triangles `sample_area` returns `None` for any numbers: its
@@ -135,16 +140,15 @@ pub(super) fn li<S: SkipSampler>(
         {
             // `wi.z` is `a.wi · n`: the shading-normal half of `same_side`.
             let wi = sp.frame.to_local(a.wi);
-            let f = if wi.z > 0.0 && a.wi.dot(sp.ng) > 0.0 {
-                bsdf.eval(wo, wi)
-            } else {
-                Vec3::ZERO
-            };
-            if f.max_element() > 0.0 {
-                counters.rays += 1;
-                if let Some(le) = visible_emission(ctx, origin, &a) {
-                    let w = power_heuristic(a.pdf, bsdf.pdf(wo, wi));
-                    l += beta * f * le * (wi.z * w / a.pdf);
+            if wi.z > 0.0 && a.wi.dot(sp.ng) > 0.0 {
+                // f and the BSDF's pdf of `wi` for the MIS weight, in one dispatch.
+                let (f, bsdf_pdf) = bsdf.eval_pdf(wo, wi);
+                if f.max_element() > 0.0 {
+                    rays += 1;
+                    if let Some(le) = visible_emission(ctx, origin, &a) {
+                        let w = power_heuristic(a.pdf, bsdf_pdf);
+                        l += beta * Vec3A::from(f) * le * (wi.z * w / a.pdf);
+                    }
                 }
             }
         }
@@ -158,15 +162,15 @@ pub(super) fn li<S: SkipSampler>(
         };
         if let Some(e) = env_sample
             && e.radiance.max_element() > 0.0
-            && sp.same_side(e.wi)
+            && sp.same_side(e.wi.into())
         {
-            let wi = sp.frame.to_local(e.wi);
+            let wi = sp.frame.to_local(e.wi.into());
             let f = bsdf.eval(wo, wi);
             if f.max_element() > 0.0 {
-                counters.rays += 1;
+                rays += 1;
                 if !ctx.scene.occluded(origin, e.wi, f32::INFINITY) {
                     let w = power_heuristic(e.pdf, bsdf.pdf(wo, wi));
-                    l += beta * f * e.radiance * (wi.z * w / e.pdf);
+                    l += beta * Vec3A::from(f) * Vec3A::from(e.radiance) * (wi.z * w / e.pdf);
                 }
             }
         }
@@ -187,7 +191,7 @@ pub(super) fn li<S: SkipSampler>(
         if !sp.same_side(wi) {
             break;
         }
-        beta *= s.f * (s.wi.z / s.pdf);
+        beta *= Vec3A::from(s.f) * (s.wi.z / s.pdf);
         if beta.max_element() <= 0.0 {
             break;
         }
@@ -199,9 +203,11 @@ pub(super) fn li<S: SkipSampler>(
             }
             beta /= q;
         }
-        prev = Some((sp.p, s.pdf));
-        ray = Ray::new(Vec3A::from(origin), Vec3A::from(wi), 0.0, f32::INFINITY);
+        prev = Some((sp.p.into(), s.pdf));
+        ray = Ray::new(Vec3A::from(origin), wi, 0.0, f32::INFINITY);
     }
+    counters.rays += rays;
+    let l = Vec3::from(l);
     match first {
         Some(mut r) => {
             r.radiance = l;
@@ -223,20 +229,17 @@ pub(super) fn li<S: SkipSampler>(
 /// is an occluder; a ray that misses the emitter (only possible within f32
 /// rounding of its edge, where the neighbour triangle is hit instead) counts
 /// the neighbour's emission, whatever it is.
-fn visible_emission(ctx: &SceneContext, o: Vec3, a: &AreaSample) -> Option<Vec3> {
+fn visible_emission(ctx: &SceneContext, o: Vec3, a: &AreaSample) -> Option<Vec3A> {
     if !ctx.lights.is_textured(a.light) {
-        return (!ctx.scene.occluded(o, a.wi, a.distance * (1.0 - SHADOW_EPS)))
-            .then_some(a.radiance);
+        return (!ctx
+            .scene
+            .occluded(o, a.wi.into(), a.distance * (1.0 - SHADOW_EPS)))
+        .then_some(a.radiance);
     }
-    let ray = Ray::new(
-        Vec3A::from(o),
-        Vec3A::from(a.wi),
-        0.0,
-        a.distance * (1.0 + SHADOW_EPS),
-    );
+    let ray = Ray::new(Vec3A::from(o), a.wi, 0.0, a.distance * (1.0 + SHADOW_EPS));
     let hit = ctx.scene.intersect(&ray)?;
     if hit.t < a.distance * (1.0 - SHADOW_EPS) {
         return None;
     }
-    Some(ctx.scene.emission(&hit))
+    Some(ctx.scene.emission(&hit).into())
 }
