@@ -17,6 +17,9 @@ pub const DEFAULT_HEIGHT: u32 = 512;
 #[derive(Clone, Debug)]
 pub struct CameraModel {
     world_from_camera: Mat4,
+    /// `world_from_camera.transform_point3(Vec3::ZERO)`, the projection centre
+    /// (every perspective ray's origin), computed once.
+    position: Vec3,
     width: u32,
     height: u32,
     kind: CameraKind,
@@ -81,6 +84,7 @@ impl CameraModel {
         };
         CameraModel {
             world_from_camera: camera.world_from_camera,
+            position: camera.world_from_camera.transform_point3(Vec3::ZERO),
             width,
             height,
             kind,
@@ -96,7 +100,7 @@ impl CameraModel {
 
     /// World-space camera position (the projection centre for perspective).
     pub fn position(&self) -> Vec3 {
-        self.world_from_camera.transform_point3(Vec3::ZERO)
+        self.position
     }
 
     /// The unit-direction ray through raster point `raster` (pixel units, `y` down).
@@ -105,7 +109,7 @@ impl CameraModel {
         // NDC in [-1, 1], +y up.
         let nx = 2.0 * raster.x / self.width as f32 - 1.0;
         let ny = 1.0 - 2.0 * raster.y / self.height as f32;
-        let (o_cam, d_cam, znear) = match self.kind {
+        let (o, d_cam, znear) = match self.kind {
             CameraKind::Perspective {
                 tan_half,
                 aspect,
@@ -113,15 +117,19 @@ impl CameraModel {
             } => {
                 let d = Vec3::new(nx * tan_half * aspect, ny * tan_half, -1.0).normalize();
                 // The near plane z = −znear is reached at t = znear / |d.z|.
-                (Vec3::ZERO, d, znear / -d.z)
+                (self.position, d, znear / -d.z)
             }
             CameraKind::Orthographic {
                 half_w,
                 half_h,
                 znear,
-            } => (Vec3::new(nx * half_w, ny * half_h, 0.0), Vec3::NEG_Z, znear),
+            } => (
+                self.world_from_camera
+                    .transform_point3(Vec3::new(nx * half_w, ny * half_h, 0.0)),
+                Vec3::NEG_Z,
+                znear,
+            ),
         };
-        let o = self.world_from_camera.transform_point3(o_cam);
         let d = self
             .world_from_camera
             .transform_vector3(d_cam)

@@ -252,7 +252,20 @@ impl MaterialTable {
     /// `surface_material(scene, hit).bsdf`, borrowed from the table where it
     /// is a constant of the material (no base-colour lookup for lecture
     /// extras, no copy of the coefficients).
+    ///
+    /// The lecture-extras case (a lookup) is inlined into the caller; the
+    /// others go through [`Self::bsdf_at_converted`].
+    #[inline(always)]
     pub fn bsdf_at<'a>(&'a self, scene: &Scene, hit: &Hit) -> Cow<'a, PhysicalBsdf> {
+        match self.entries.get(hit.material as usize) {
+            Some(MaterialEntry::Lecture(m)) => Cow::Borrowed(&m.bsdf),
+            _ => self.bsdf_at_converted(scene, hit),
+        }
+    }
+
+    /// [`Self::bsdf_at`] of a glTF PBR material or an unknown index.
+    #[inline(never)]
+    fn bsdf_at_converted<'a>(&'a self, scene: &Scene, hit: &Hit) -> Cow<'a, PhysicalBsdf> {
         match self.entries.get(hit.material as usize) {
             Some(MaterialEntry::Lecture(m)) => Cow::Borrowed(&m.bsdf),
             Some(MaterialEntry::Pbr {

@@ -57,7 +57,9 @@ pub(super) fn li<S: SkipSampler>(
     let env_black = ctx.environment.is_black();
     loop {
         rays += 1;
-        let Some(hit) = ctx.scene.intersect(&ray) else {
+        // Matched by reference: the hit stays where `intersect` wrote it.
+        let found = ctx.scene.intersect(&ray);
+        let Some(hit) = &found else {
             if !env_black {
                 let dir = Vec3::from(ray.direction);
                 let le = Vec3A::from(ctx.environment.radiance(dir));
@@ -71,15 +73,15 @@ pub(super) fn li<S: SkipSampler>(
             }
             break;
         };
-        let bsdf = ctx.materials.bsdf_at(ctx.scene, &hit);
+        let bsdf = ctx.materials.bsdf_at(ctx.scene, hit);
         let bsdf: &PhysicalBsdf = &bsdf;
         if first.is_none() {
-            first = Some(first_hit_aovs(Vec3::ZERO, &hit, bsdf.albedo()));
+            first = Some(first_hit_aovs(Vec3::ZERO, hit, bsdf.albedo()));
         }
         // Emission found by the camera ray or by BSDF sampling (none on
         // materials with a zero emissive factor).
         if ctx.materials.may_emit(hit.material) {
-            let le = Vec3A::from(ctx.scene.emission(&hit));
+            let le = Vec3A::from(ctx.scene.emission(hit));
             if le.max_element() > 0.0 {
                 let w = match (prev, ctx.lights.area_index(hit.primitive)) {
                     (Some((p_prev, bsdf_pdf)), Some(light)) => {
@@ -94,7 +96,7 @@ pub(super) fn li<S: SkipSampler>(
         if !depth.allows(bounce + 2) || bsdf.is_black() {
             break;
         }
-        let sp = ShadingPoint::new(&hit, ray.direction);
+        let sp = ShadingPoint::new(hit, ray.direction);
         let wo = sp.wo_local();
         // Every ray leaving this vertex passes `same_side` first, so it leaves on
         // `sp.ng`'s side: all share this offset origin (what `offset_origin`
