@@ -353,6 +353,44 @@ impl Leaves {
     }
 }
 
+/// Asks Linux to back the buffer of `v` (its capacity) with transparent huge
+/// pages (2 MiB), as Embree does for its BVH: incoherent rays into a large mesh
+/// touch a new 4 KiB page at almost every node and leaf, and the page walks cost
+/// as much as the cache misses. Measured before this was built in (`render
+/// rays`, one thread, back to back; with glibc's `glibc.malloc.hugetlb=1`
+/// tunable, which advises every large allocation the same way): 10⁶-triangle
+/// sphere random rays 1.26–1.27 → 1.49–1.52 M per CPU-second, primary 8.4–8.8
+/// → 8.9–9.0; bunny random 3.8–4.1 → 4.0–4.5. Only advice: nothing changes if
+/// the kernel ignores it (THP disabled, `never`), and buffers below 4 MiB are
+/// left alone. Call before the buffer is written, so its pages are faulted in
+/// huge.
+fn advise_huge_pages<T>(v: &Vec<T>) {
+    #[cfg(target_os = "linux")]
+    {
+        let bytes = v.capacity() * size_of::<T>();
+        if bytes < 4 << 20 {
+            return;
+        }
+        // SAFETY: sysconf has no memory effects.
+        let page = match unsafe { libc::sysconf(libc::_SC_PAGESIZE) } {
+            p if p > 0 => p as usize,
+            _ => return,
+        };
+        let start = v.as_ptr() as usize;
+        let (lo, hi) = (start.next_multiple_of(page), (start + bytes) / page * page);
+        if hi > lo {
+            // SAFETY: [lo, hi) lies within `v`'s allocation, and MADV_HUGEPAGE
+            // only changes how its pages are backed, never their contents or
+            // their validity. The result is ignored: the advice is optional.
+            unsafe {
+                libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = v;
+}
+
 /// A traversal stack entry: a child and its entry distance.
 #[derive(Clone, Copy)]
 struct Entry {
@@ -392,13 +430,25 @@ pub(crate) struct WideBvh {
 impl WideBvh {
     /// `slots`: the triangle of each of `bvh`'s primitive slots.
     fn from_cwbvh(bvh: &CwBvh, children: &[build::Children], slots: &[SoaTriangle]) -> Self {
-        let mut leaves = Leaves::default();
-        let nodes: Vec<WideNode> = bvh
-            .nodes
-            .iter()
-            .zip(children)
-            .map(|(n, b)| WideNode::from_cwbvh(n, b, slots, &mut leaves))
-            .collect();
+        // Allocated at their final sizes and advised before they are written,
+        // so that their pages are faulted in as huge pages.
+        let leaf_sizes = children.iter().flat_map(|c| c.leaves.iter().map(|l| l.1));
+        let singles = leaf_sizes.clone().filter(|&n| n == 1).count();
+        let packets = leaf_sizes.filter(|&n| n > 1).count();
+        let mut leaves = Leaves {
+            singles: Vec::with_capacity(singles),
+            packets: Vec::with_capacity(packets),
+        };
+        let mut nodes = Vec::with_capacity(bvh.nodes.len());
+        advise_huge_pages(&nodes);
+        advise_huge_pages(&leaves.singles);
+        advise_huge_pages(&leaves.packets);
+        nodes.extend(
+            bvh.nodes
+                .iter()
+                .zip(children)
+                .map(|(n, b)| WideNode::from_cwbvh(n, b, slots, &mut leaves)),
+        );
         // Depth by a walk from the root (children have larger indices than
         // their parents in obvhs' layout, but the walk does not rely on it).
         let mut depth = 0usize;
