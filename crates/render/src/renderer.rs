@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use bvh_scene::Scene;
-use glam::{UVec2, Vec2, Vec3};
+use glam::{UVec2, Vec2, Vec3, Vec3A};
 use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::camera::{CameraModel, resolve_resolution};
@@ -449,6 +449,13 @@ fn filter_sample(filter: PixelFilter, pixel: UVec2, u: Vec2) -> Vec2 {
     }
 }
 
+/// `v.is_finite()` as one lane-wise comparison: `|x| < ∞` is false exactly for
+/// ±∞ and NaN.
+#[inline(always)]
+fn all_finite(v: Vec3) -> bool {
+    Vec3A::from(v).abs().cmplt(Vec3A::INFINITY).all()
+}
+
 /// One pixel's running statistics, fed one camera sample at a time in
 /// sample-index order (which keeps the result bit-identical for any tiling).
 ///
@@ -477,7 +484,7 @@ impl PixelAccumulator {
     /// Adds one sample; returns `false` (and counts it) when it was dropped.
     pub fn add(&mut self, r: &SampleResult) -> bool {
         self.taken += 1;
-        if !r.radiance.is_finite() {
+        if !all_finite(r.radiance) {
             self.dropped += 1;
             return false;
         }
@@ -494,10 +501,10 @@ impl PixelAccumulator {
         }
         self.alpha += f64::from(r.alpha);
         // AOVs of a finite sample are finite unless the geometry is broken; guard anyway.
-        if r.albedo.is_finite() {
+        if all_finite(r.albedo) {
             self.albedo += r.albedo;
         }
-        if r.normal.is_finite() {
+        if all_finite(r.normal) {
             self.normal += r.normal;
         }
         if let Some(t) = r.depth.filter(|t| t.is_finite()) {
@@ -638,6 +645,34 @@ mod tests {
 
     /// NaN and ±∞ samples are counted and dropped: the pixel equals the one
     /// accumulated from the finite samples alone, bit for bit.
+    #[test]
+    fn all_finite_is_vec3_is_finite() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -3.5,
+            f32::MAX,
+            f32::MIN,
+            f32::MIN_POSITIVE,
+            1.0e-45,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        for &x in &specials {
+            for &y in &specials {
+                for v in [
+                    Vec3::new(x, y, 1.0),
+                    Vec3::new(1.0, x, y),
+                    Vec3::new(y, 2.0, x),
+                ] {
+                    assert_eq!(all_finite(v), v.is_finite(), "{v}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn non_finite_samples_are_dropped_and_counted() {
         let finite = [
