@@ -206,6 +206,7 @@ pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> Converted {
         &bvh2,
         config.max_prims_per_leaf.clamp(1, MAX_LEAF),
         convert::LeafCost::PACKET,
+        convert::ChildOrder::AsFound,
     )
 }
 
@@ -241,7 +242,7 @@ pub(crate) fn bvh2(triangles: &[Triangle], preset: BuildPreset) -> Bvh2 {
 mod convert {
     use std::sync::atomic::{AtomicU64, Ordering};
 
-    use glam::{UVec3, Vec3A, vec3a};
+    use glam::{UVec3, Vec3A};
     use obvhs::{
         aabb::Aabb,
         bvh2::{Bvh2, node::Bvh2Node},
@@ -287,7 +288,7 @@ mod convert {
         decisions: Vec<AtomicU64>,
         max_prims: u32,
         leaf_cost: LeafCost,
-        directions: [Vec3A; 8],
+        order: ChildOrder,
     }
 
     #[derive(Default)]
@@ -365,10 +366,25 @@ mod convert {
         }
     }
 
+    /// The order of a wide node's children.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub(crate) enum ChildOrder {
+        /// The CWBVH's: each child in the slot of the octant its centroid lies
+        /// in (greedy assignment; obvhs' ordered traversal relies on it).
+        #[cfg(test)]
+        Octant,
+        /// As the BVH2 yields them: `bvh.rs` orders children by entry distance
+        /// per ray, so the octant order buys it nothing, and the assignment
+        /// (an 8×8 cost table per node) was ~30 of the 100 ms of emission on
+        /// 10⁶ triangles.
+        AsFound,
+    }
+
     pub(super) fn bvh2_to_cwbvh(
         bvh2: &Bvh2,
         max_prims_per_leaf: u32,
         leaf_cost: LeafCost,
+        order: ChildOrder,
     ) -> Converted {
         if bvh2.nodes.is_empty() {
             return Converted {
@@ -376,21 +392,13 @@ mod convert {
                 children: Vec::new(),
             };
         }
-        let mut directions = [Vec3A::ZERO; 8];
-        for (s, d) in directions.iter_mut().enumerate() {
-            *d = vec3a(
-                if s & 0b100 != 0 { -1.0 } else { 1.0 },
-                if s & 0b010 != 0 { -1.0 } else { 1.0 },
-                if s & 0b001 != 0 { -1.0 } else { 1.0 },
-            );
-        }
         let conv = Converter {
             nodes: &bvh2.nodes,
             primitive_indices: &bvh2.primitive_indices,
             decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
             max_prims: max_prims_per_leaf,
             leaf_cost,
-            directions,
+            order,
         };
         conv.cost(0, 0);
         let out = conv.subtree(0, 0);
@@ -498,10 +506,15 @@ mod convert {
         }
 
         /// Children in the octant order of their centroids (greedy assignment).
+        #[cfg(test)]
         fn order_children(&self, id: usize, children: &mut [u32; 8], count: usize) {
             let p = self.nodes[id].aabb().center();
+            let directions: [Vec3A; 8] = std::array::from_fn(|s| {
+                let sign = |bit: usize| if s & bit != 0 { -1.0 } else { 1.0 };
+                Vec3A::new(sign(0b100), sign(0b010), sign(0b001))
+            });
             let mut cost = [[f32::MAX; 8]; 8];
-            for (s, d) in self.directions.iter().enumerate() {
+            for (s, d) in directions.iter().enumerate() {
                 for c in 0..count {
                     let v = self.nodes[children[c] as usize].aabb().center() - p;
                     cost[c][s] = d.dot(v);
@@ -572,7 +585,11 @@ mod convert {
             let mut children = [u32::MAX; 8];
             let mut count = 0;
             self.children(id, &mut children, &mut count, 0);
-            self.order_children(id, &mut children, count);
+            match self.order {
+                #[cfg(test)]
+                ChildOrder::Octant => self.order_children(id, &mut children, count),
+                ChildOrder::AsFound => {}
+            }
 
             node.imask = 0;
             node.primitive_base_idx = out.prims.len() as u32;
@@ -760,6 +777,7 @@ mod tests {
                         &bvh2,
                         max_prims,
                         convert::LeafCost::PerPrimitive(convert::PRIM_COST),
+                        convert::ChildOrder::Octant,
                     );
                     exact_boxes_inside_quantized(&converted);
                     let ours = converted.cwbvh;
@@ -773,7 +791,12 @@ mod tests {
                 }
             }
         }
-        let empty = convert::bvh2_to_cwbvh(&Bvh2::default(), 3, convert::LeafCost::PACKET);
+        let empty = convert::bvh2_to_cwbvh(
+            &Bvh2::default(),
+            3,
+            convert::LeafCost::PACKET,
+            convert::ChildOrder::AsFound,
+        );
         assert!(empty.cwbvh.nodes.is_empty() && empty.cwbvh.primitive_indices.is_empty());
         assert!(empty.children.is_empty());
     }
@@ -785,7 +808,12 @@ mod tests {
     fn leaves_of_four_tile_the_primitives() {
         let tris = mesh(90, 3000);
         let bvh2 = ploc_bvh2(&tris, &params(BuildPreset::Medium));
-        let c = convert::bvh2_to_cwbvh(&bvh2, MAX_LEAF, convert::LeafCost::PACKET);
+        let c = convert::bvh2_to_cwbvh(
+            &bvh2,
+            MAX_LEAF,
+            convert::LeafCost::PACKET,
+            convert::ChildOrder::AsFound,
+        );
         exact_boxes_inside_quantized(&c);
         let mut ranges = Vec::new();
         for (n, children) in c.cwbvh.nodes.iter().zip(&c.children) {

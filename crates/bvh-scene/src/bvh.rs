@@ -12,6 +12,8 @@ use obvhs::{
     triangle::Triangle,
 };
 
+use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
+
 use crate::{
     BuildPreset, build,
     triangle::{Single, SoaTriangle, Tri4},
@@ -692,7 +694,7 @@ impl Accel {
         let start = Instant::now();
         let slots_of = |indices: &[u32]| -> Vec<SoaTriangle> {
             indices
-                .iter()
+                .par_iter()
                 .map(|&i| {
                     let t = &triangles[i as usize];
                     SoaTriangle::new([t.v0, t.v1, t.v2])
