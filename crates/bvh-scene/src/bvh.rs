@@ -12,7 +12,9 @@ use obvhs::{
     triangle::Triangle,
 };
 
-use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
+use rayon::iter::{
+    IndexedParallelIterator, IntoParallelRefIterator, ParallelExtend, ParallelIterator,
+};
 
 use crate::{
     BuildPreset, build,
@@ -108,14 +110,10 @@ impl WideNode {
     /// The node of `n` with child boxes `boxes` (the exact boxes of the BVH2
     /// nodes the CWBVH's children came from, not its 8-bit quantized ones: those
     /// are up to two grid steps wider per side, and every extra ray they let in
-    /// costs a node or leaf visit); its leaves become [`Single`]s or packets of
-    /// `slots`, appended to `leaves`.
-    fn from_cwbvh(
-        n: &CwBvhNode,
-        info: &build::Children,
-        slots: &[SoaTriangle],
-        leaves: &mut Leaves,
-    ) -> Self {
+    /// costs a node or leaf visit); its leaf children refer to the [`Single`]s
+    /// from index `single` and the packets from index `packet` on, in slot
+    /// order.
+    fn from_cwbvh(n: &CwBvhNode, info: &build::Children, mut single: u32, mut packet: u32) -> Self {
         let mut planes = [[0.0f32; 8]; 6];
         for a in 0..3 {
             for c in 0..8 {
@@ -130,21 +128,12 @@ impl WideNode {
         let children = std::array::from_fn(|c| {
             if n.is_child_empty(c) {
                 ChildRef::default()
-            } else if info.leaves[c].1 > 0 {
-                let (offset, count) = info.leaves[c];
-                let first = (n.primitive_base_idx + offset as u32) as usize;
-                let count = count as usize;
-                if count == 1 {
-                    leaves.singles.push(Single {
-                        first: first as u32,
-                        tri: slots[first],
-                    });
-                    ChildRef::single(leaves.singles.len() as u32 - 1)
-                } else {
-                    let packet = Tri4::new(&slots[first..first + count], first as u32);
-                    leaves.packets.push(packet);
-                    ChildRef::packet(leaves.packets.len() as u32 - 1)
-                }
+            } else if info.leaves[c].1 == 1 {
+                single += 1;
+                ChildRef::single(single - 1)
+            } else if info.leaves[c].1 > 1 {
+                packet += 1;
+                ChildRef::packet(packet - 1)
             } else {
                 ChildRef::node(n.child_node_index(c))
             }
@@ -432,24 +421,48 @@ pub(crate) struct WideBvh {
 impl WideBvh {
     /// `slots`: the triangle of each of `bvh`'s primitive slots.
     fn from_cwbvh(bvh: &CwBvh, children: &[build::Children], slots: &[SoaTriangle]) -> Self {
-        // Allocated at their final sizes and advised before they are written,
-        // so that their pages are faulted in as huge pages.
-        let leaf_sizes = children.iter().flat_map(|c| c.leaves.iter().map(|l| l.1));
-        let singles = leaf_sizes.clone().filter(|&n| n == 1).count();
-        let packets = leaf_sizes.filter(|&n| n > 1).count();
+        // The leaves in node order, children in slot order: each node's first
+        // single and first packet, and each leaf's primitives.
+        let mut bases = Vec::with_capacity(children.len());
+        let (mut single_at, mut packet_at) = (Vec::new(), Vec::new());
+        for (n, c) in bvh.nodes.iter().zip(children) {
+            bases.push((single_at.len() as u32, packet_at.len() as u32));
+            for &(offset, count) in &c.leaves {
+                let first = n.primitive_base_idx as usize + offset as usize;
+                match count {
+                    0 => {}
+                    1 => single_at.push(first),
+                    _ => packet_at.push((first, count as usize)),
+                }
+            }
+        }
+        // Allocated at their final sizes and advised before they are written
+        // (in parallel, in place), so that their pages are faulted in huge.
         let mut leaves = Leaves {
-            singles: Vec::with_capacity(singles),
-            packets: Vec::with_capacity(packets),
+            singles: Vec::with_capacity(single_at.len()),
+            packets: Vec::with_capacity(packet_at.len()),
         };
         let mut nodes = Vec::with_capacity(bvh.nodes.len());
         advise_huge_pages(&nodes);
         advise_huge_pages(&leaves.singles);
         advise_huge_pages(&leaves.packets);
-        nodes.extend(
+        leaves
+            .singles
+            .par_extend(single_at.par_iter().map(|&first| Single {
+                first: first as u32,
+                tri: slots[first],
+            }));
+        leaves.packets.par_extend(
+            packet_at
+                .par_iter()
+                .map(|&(first, count)| Tri4::new(&slots[first..first + count], first as u32)),
+        );
+        nodes.par_extend(
             bvh.nodes
-                .iter()
+                .par_iter()
                 .zip(children)
-                .map(|(n, b)| WideNode::from_cwbvh(n, b, slots, &mut leaves)),
+                .zip(&bases)
+                .map(|((n, c), &(single, packet))| WideNode::from_cwbvh(n, c, single, packet)),
         );
         // Depth by a walk from the root (children have larger indices than
         // their parents in obvhs' layout, but the walk does not rely on it).
