@@ -206,7 +206,7 @@ pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> Converted {
         &bvh2,
         config.max_prims_per_leaf.clamp(1, MAX_LEAF),
         convert::LeafCost::PACKET,
-        convert::ChildOrder::AsFound,
+        convert::Emission::Wide,
     )
 }
 
@@ -242,7 +242,9 @@ pub(crate) fn bvh2(triangles: &[Triangle], preset: BuildPreset) -> Bvh2 {
 mod convert {
     use std::sync::atomic::{AtomicU64, Ordering};
 
-    use glam::{UVec3, Vec3A};
+    #[cfg(test)]
+    use glam::UVec3;
+    use glam::Vec3A;
     use obvhs::{
         aabb::Aabb,
         bvh2::{Bvh2, node::Bvh2Node},
@@ -254,6 +256,7 @@ mod convert {
     #[cfg(test)]
     pub(crate) const PRIM_COST: f32 = 0.3;
     /// 1/255: 8-bit child box quantization.
+    #[cfg(test)]
     const DENOM: f32 = 1.0 / 255.0;
     const LEAF: u8 = 0;
     const INTERNAL: u8 = 1;
@@ -288,7 +291,7 @@ mod convert {
         decisions: Vec<AtomicU64>,
         max_prims: u32,
         leaf_cost: LeafCost,
-        order: ChildOrder,
+        emission: Emission,
     }
 
     #[derive(Default)]
@@ -366,25 +369,28 @@ mod convert {
         }
     }
 
-    /// The order of a wide node's children.
+    /// What the emission writes.
     #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-    pub(crate) enum ChildOrder {
-        /// The CWBVH's: each child in the slot of the octant its centroid lies
-        /// in (greedy assignment; obvhs' ordered traversal relies on it).
+    pub(crate) enum Emission {
+        /// obvhs' CWBVH exactly: each child in the slot of the octant its
+        /// centroid lies in (greedy assignment; obvhs' ordered traversal relies
+        /// on it) and 8-bit child boxes.
         #[cfg(test)]
-        Octant,
-        /// As the BVH2 yields them: `bvh.rs` orders children by entry distance
-        /// per ray, so the octant order buys it nothing, and the assignment
-        /// (an 8×8 cost table per node) was ~30 of the 100 ms of emission on
-        /// 10⁶ triangles.
-        AsFound,
+        Cwbvh,
+        /// What `bvh.rs` reads (the children, their exact boxes and leaves),
+        /// children as the BVH2 yields them and no quantized boxes: its
+        /// traversal orders children by entry distance per ray and tests the
+        /// exact boxes, so neither would buy it anything. The octant
+        /// assignment (an 8×8 cost table per node) alone was ~30 of the
+        /// 100 ms of emission on 10⁶ triangles.
+        Wide,
     }
 
     pub(super) fn bvh2_to_cwbvh(
         bvh2: &Bvh2,
         max_prims_per_leaf: u32,
         leaf_cost: LeafCost,
-        order: ChildOrder,
+        emission: Emission,
     ) -> Converted {
         if bvh2.nodes.is_empty() {
             return Converted {
@@ -398,7 +404,7 @@ mod convert {
             decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
             max_prims: max_prims_per_leaf,
             leaf_cost,
-            order,
+            emission,
         };
         conv.cost(0, 0);
         let out = conv.subtree(0, 0);
@@ -573,23 +579,25 @@ mod convert {
         fn emit(&self, out: &mut Out, slot: usize, id: usize, depth: u32) {
             let aabb = self.nodes[id].aabb();
             let mut node = out.nodes[slot];
-            node.p = aabb.min.into();
-            let e = ((aabb.max - aabb.min).max(Vec3A::splat(1e-20)) * DENOM)
-                .log2()
-                .ceil()
-                .exp2();
-            let rcp_e = 1.0 / e;
-            let eb: UVec3 = UVec3::new(e.x.to_bits(), e.y.to_bits(), e.z.to_bits()) >> 23;
-            node.e = [eb.x as u8, eb.y as u8, eb.z as u8];
-
             let mut children = [u32::MAX; 8];
             let mut count = 0;
             self.children(id, &mut children, &mut count, 0);
-            match self.order {
+            // The reciprocal of the quantization grid's step, when quantizing.
+            let rcp_e: Option<Vec3A> = match self.emission {
                 #[cfg(test)]
-                ChildOrder::Octant => self.order_children(id, &mut children, count),
-                ChildOrder::AsFound => {}
-            }
+                Emission::Cwbvh => {
+                    self.order_children(id, &mut children, count);
+                    node.p = aabb.min.into();
+                    let e = ((aabb.max - aabb.min).max(Vec3A::splat(1e-20)) * DENOM)
+                        .log2()
+                        .ceil()
+                        .exp2();
+                    let eb: UVec3 = UVec3::new(e.x.to_bits(), e.y.to_bits(), e.z.to_bits()) >> 23;
+                    node.e = [eb.x as u8, eb.y as u8, eb.z as u8];
+                    Some(1.0 / e)
+                }
+                Emission::Wide => None,
+            };
 
             node.imask = 0;
             node.primitive_base_idx = out.prims.len() as u32;
@@ -602,18 +610,20 @@ mod convert {
                 }
                 let child_aabb = self.nodes[child as usize].aabb();
                 out.children[slot].boxes[i] = *child_aabb;
-                let lo = ((child_aabb.min - aabb.min) * rcp_e)
-                    .floor()
-                    .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
-                let hi = ((child_aabb.max - aabb.min) * rcp_e)
-                    .ceil()
-                    .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
-                node.child_min_x[i] = lo.x as u8;
-                node.child_min_y[i] = lo.y as u8;
-                node.child_min_z[i] = lo.z as u8;
-                node.child_max_x[i] = hi.x as u8;
-                node.child_max_y[i] = hi.y as u8;
-                node.child_max_z[i] = hi.z as u8;
+                if let Some(rcp_e) = rcp_e {
+                    let lo = ((child_aabb.min - aabb.min) * rcp_e)
+                        .floor()
+                        .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
+                    let hi = ((child_aabb.max - aabb.min) * rcp_e)
+                        .ceil()
+                        .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
+                    node.child_min_x[i] = lo.x as u8;
+                    node.child_min_y[i] = lo.y as u8;
+                    node.child_min_z[i] = lo.z as u8;
+                    node.child_max_x[i] = hi.x as u8;
+                    node.child_max_y[i] = hi.y as u8;
+                    node.child_max_z[i] = hi.z as u8;
+                }
                 if kind(self.decision(child as usize, 0)) == INTERNAL {
                     node.imask |= 1 << i;
                     node.child_meta[i] = (24 + i as u8) | 0b0010_0000;
@@ -777,7 +787,7 @@ mod tests {
                         &bvh2,
                         max_prims,
                         convert::LeafCost::PerPrimitive(convert::PRIM_COST),
-                        convert::ChildOrder::Octant,
+                        convert::Emission::Cwbvh,
                     );
                     exact_boxes_inside_quantized(&converted);
                     let ours = converted.cwbvh;
@@ -795,7 +805,7 @@ mod tests {
             &Bvh2::default(),
             3,
             convert::LeafCost::PACKET,
-            convert::ChildOrder::AsFound,
+            convert::Emission::Wide,
         );
         assert!(empty.cwbvh.nodes.is_empty() && empty.cwbvh.primitive_indices.is_empty());
         assert!(empty.children.is_empty());
@@ -812,7 +822,7 @@ mod tests {
             &bvh2,
             MAX_LEAF,
             convert::LeafCost::PACKET,
-            convert::ChildOrder::AsFound,
+            convert::Emission::Cwbvh,
         );
         exact_boxes_inside_quantized(&c);
         let mut ranges = Vec::new();
