@@ -36,8 +36,8 @@ impl BvhLayout {
     pub const ALL: [BvhLayout; 2] = [BvhLayout::Cwbvh, BvhLayout::Bvh2];
 }
 
-/// One 8-wide node: the child boxes of an obvhs CWBVH node decompressed to f32,
-/// plane-major (`planes[2a][c]` = min, `planes[2a + 1][c]` = max along axis `a`
+/// One 8-wide node: the exact f32 boxes of its children (a CWBVH node's, taken
+/// from the BVH2 before quantization), plane-major (`planes[2a][c]` = min, `planes[2a + 1][c]` = max along axis `a`
 /// of child `c`), so the node test is plain SIMD arithmetic (obvhs' own test
 /// spends most of its time converting the 48 quantized bytes to floats, its
 /// comment says, and clamps the entry distance to 10⁻⁴), and the eight children
@@ -404,7 +404,7 @@ enum Query {
     Any,
 }
 
-/// The 8-wide BVH: obvhs' CWBVH with decompressed nodes and explicit child
+/// The 8-wide BVH: obvhs' CWBVH with exact f32 child boxes and explicit child
 /// references, traversed with a stack of (child, entry distance), nearest child
 /// first (Wald et al. 2008, "Getting rid of packets"; Embree's single-ray
 /// traversal: Wald et al. 2014, "Embree: a kernel framework for efficient CPU

@@ -49,10 +49,10 @@
 //! once by `primitive_indices`; [`Scene::source_triangle`] maps back to the
 //! file's order (the peers' triangle soup, Embree's primitive ids).
 //!
-//! Traversal of the wide layout (`bvh.rs`, our own): the CWBVH's eight child
-//! boxes decompressed once to f32 (rounded outward) so the node test is plain
-//! SIMD arithmetic on `[tmin, tmax]` (no dequantization per visit, no 10⁻⁴ entry
-//! clamp), one AVX pass when the CPU has AVX (detected at run time; the binary
+//! Traversal of the wide layout (`bvh.rs`, our own): each 8-wide node keeps its
+//! children's exact f32 boxes (the BVH2's, not the CWBVH's 8-bit ones: no
+//! dequantization per visit, no 10⁻⁴ entry clamp, and no box wider than it
+//! must be), one AVX pass when the CPU has AVX (detected at run time; the binary
 //! stays portable) or two SSE/NEON halves, bit-identical; explicit child
 //! references; a stack of (child, entry distance) visited nearest first, one- and
 //! two-hit nodes without sorting, entries beyond the closest hit skipped on pop
@@ -74,6 +74,17 @@
 //! queries fell from ≈ 6,300 to ≈ 4,100 instructions per sample (whole process
 //! now 7,932, hit shading data included). All six peers ray sets agree with
 //! Embree (`check`: 0 bad).
+//!
+//! Then the layout (each measured in `build.rs` / `bvh.rs`): leaves of up to 4
+//! triangles (a full packet; the CWBVH's count stops at 3) cut the 10⁶-triangle
+//! sphere's nodes by 30 % and sped random rays up 13–17 %; the node and leaf
+//! arrays are advised as transparent huge pages (Linux), +11–16 % on the same
+//! rays (page walks, not only cache misses, are what incoherent rays wait on).
+//! Tried and dropped (measured): 8-bit quantized nodes for the lower levels
+//! (128 B instead of 224: callgrind's cache model counted 33 % fewer L2 misses
+//! on random sphere rays, but wall time did not move and primary rays lost
+//! 15 %), and leaves of several packets (fewer nodes again, but the extra loop
+//! cost more than it saved).
 //!
 //! Robustness measures found by the brute-force tests: primitive boxes are
 //! padded by `8u·(C + D)` (grazing rays missed flat boxes), and the BVH lives in a
