@@ -90,6 +90,14 @@ fn unit_or_zero(v: Vec3A) -> Vec3A {
     unit_or_none(v).unwrap_or(Vec3A::ZERO)
 }
 
+/// `a.is_finite() && b.is_finite()` as one lane-wise test: `|x| < ∞` is
+/// false exactly for ±∞ and NaN. Helper of [`Scene::occluded`].
+#[inline(always)]
+fn both_finite(a: Vec3A, b: Vec3A) -> bool {
+    let inf = Vec3A::splat(f32::INFINITY);
+    (a.abs().cmplt(inf) & b.abs().cmplt(inf)).all()
+}
+
 fn vec3a(v: Vec3) -> Vec3A {
     Vec3A::from(v)
 }
@@ -399,10 +407,11 @@ impl Scene {
     /// within `[0, t_max)`. Pass an origin already offset with [`offset_ray_origin`].
     /// Stops at the first blocker found (any-hit), not the closest.
     pub fn occluded(&self, origin: Vec3, direction: Vec3, t_max: f32) -> bool {
-        if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {
+        let (o, d) = (vec3a(origin), vec3a(direction));
+        if !(t_max > 0.0) || !both_finite(o, d) {
             return false;
         }
-        let ray = Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max);
+        let ray = Ray::new(o, d, 0.0, t_max);
         self.accel.dispatch(Occluded(self, ray))
     }
 
@@ -885,6 +894,37 @@ mod tests {
             .iter()
             .zip(b.to_array())
             .all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+
+    /// [`both_finite`] equals `Vec3::is_finite` of both vectors with every
+    /// lane of either set to each special value in turn.
+    #[test]
+    fn both_finite_equals_is_finite() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            f32::from_bits(1),
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            f32::from_bits(0x7f80_0001),
+        ];
+        for &x in &values {
+            for lane in 0..6 {
+                let mut v = [0.5f32; 6];
+                v[lane] = x;
+                let (a, b) = (Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]));
+                assert_eq!(
+                    both_finite(a.into(), b.into()),
+                    a.is_finite() && b.is_finite(),
+                    "{a:?} {b:?}"
+                );
+            }
+        }
     }
 
     /// The lane form against the one-axis-at-a-time definition on edge values
