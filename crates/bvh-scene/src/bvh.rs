@@ -765,7 +765,7 @@ impl Accel {
             // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
             #[cfg(target_arch = "x86_64")]
             Accel::Wide(b) if b.isa == Isa::Avx => unsafe { run_avx(self, job) },
-            _ => job.run::<Portable>(self),
+            _ => run_portable(self, job),
         }
     }
 
@@ -804,6 +804,15 @@ impl Accel {
 pub(crate) trait Job {
     type Output;
     fn run<T: NodeTest>(self, accel: &Accel) -> Self::Output;
+}
+
+/// [`Job::run`] with the portable node test, out of line: inlined, its
+/// traversal (a 2 KiB stack frame, six register saves) was compiled into every
+/// query's caller although AVX machines never take it (≈ 160 instructions per
+/// path-traced sample on the Cornell box, callgrind).
+#[inline(never)]
+fn run_portable<J: Job>(accel: &Accel, job: J) -> J::Output {
+    job.run::<Portable>(accel)
 }
 
 /// [`Job::run`] compiled with AVX enabled.
