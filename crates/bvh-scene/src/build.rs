@@ -34,6 +34,16 @@
 //! ~300 ms floor even at search distance 1) and the tree walks of the conversion
 //! (memory-latency bound: the reinserted BVH2 is not in depth-first order).
 //!
+//! Later the same day, on a quiet machine (load 1.4–1.8), with leaves of up to
+//! 4, children kept as found (no octant assignment), no 8-bit boxes in the
+//! production emission and the wide arrays written in parallel (ms, 3 runs):
+//! PLOC 190–215, reinsertion 75–93, cost pass 47–68, emission 64–89, slot
+//! triangles (parallel) 17–19, wide layout (parallel) 29–63; `render info`
+//! 0.44–0.51 s against Embree's 0.27–0.36 s in the same minutes (bunny
+//! 0.027–0.033 s against 0.015–0.017 s). The cost pass is ≈ 220 instructions per
+//! BVH2 node (the 28 slot combinations of the dynamic program); obvhs' PLOC and
+//! reinsertion are 60 % of the time.
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
