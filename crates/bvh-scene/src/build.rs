@@ -449,6 +449,13 @@ mod convert {
                 );
             }
             let l = node.first_index as usize;
+            // The grandchildren: the right pair is needed only after the whole
+            // left subtree, by which time it has arrived.
+            for c in &self.nodes[l..l + 2] {
+                if !c.is_leaf() {
+                    crate::bvh::prefetch(&self.nodes[c.first_index as usize]);
+                }
+            }
             let ((lc, ln), (rc, rn)) = if depth < PAR_DEPTH_COST {
                 rayon::join(|| self.cost(l, depth + 1), || self.cost(l + 1, depth + 1))
             } else {
@@ -668,6 +675,13 @@ mod convert {
                     splice(out, base + k, sub);
                 }
             } else {
+                // Each inner child's children and their decisions, read when
+                // that child is emitted: after its elder siblings' subtrees.
+                for c in inner.clone() {
+                    let first = self.nodes[c].first_index as usize;
+                    crate::bvh::prefetch(&self.nodes[first]);
+                    crate::bvh::prefetch(&self.decisions[first]);
+                }
                 for (k, c) in inner.enumerate() {
                     self.emit(out, base + k, c, depth + 1);
                 }

@@ -382,6 +382,22 @@ fn advise_huge_pages<T>(v: &Vec<T>) {
     let _ = v;
 }
 
+/// Starts loading the cache line holding `x`: a hint with no effect on any
+/// result, for the builder's tree walks (latency-bound: the reinserted BVH2 is
+/// not laid out in the order they visit it).
+#[inline(always)]
+pub(crate) fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults, and `x` is a valid reference; SSE is
+    // part of x86-64.
+    unsafe {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// A traversal stack entry: a child and its entry distance.
 #[derive(Clone, Copy)]
 struct Entry {
