@@ -114,17 +114,17 @@ impl WideNode {
     /// from index `single` and the packets from index `packet` on, in slot
     /// order.
     fn from_cwbvh(n: &CwBvhNode, info: &build::Children, mut single: u32, mut packet: u32) -> Self {
-        let mut planes = [[0.0f32; 8]; 6];
-        for a in 0..3 {
-            for c in 0..8 {
-                (planes[2 * a][c], planes[2 * a + 1][c]) = if n.is_child_empty(c) {
-                    // Empty slot: an inverted box, never entered.
-                    (f32::INFINITY, f32::NEG_INFINITY)
-                } else {
-                    (info.boxes[c].min[a], info.boxes[c].max[a])
-                };
-            }
-        }
+        // Row 2a: the minima along axis a, row 2a + 1 the maxima.
+        let planes = std::array::from_fn(|row| {
+            let (a, max) = (row / 2, row % 2 == 1);
+            std::array::from_fn(|c| match (n.is_child_empty(c), max) {
+                // Empty slot: an inverted box, never entered.
+                (true, false) => f32::INFINITY,
+                (true, true) => f32::NEG_INFINITY,
+                (false, false) => info.boxes[c].min[a],
+                (false, true) => info.boxes[c].max[a],
+            })
+        });
         let children = std::array::from_fn(|c| {
             if n.is_child_empty(c) {
                 ChildRef::default()

@@ -92,13 +92,13 @@ pub(crate) fn scene_lecture(
     };
     for (who, extras) in [("scene", scene), ("asset", asset)] {
         for section in ["lecture", "environment"] {
-            if let Some(v) = extras.and_then(|e| e.get(section)) {
-                if !v.is_object() {
-                    return Err((
-                        who.to_string(),
-                        format!("`{section}` must be an object, found {v}"),
-                    ));
-                }
+            if let Some(v) = extras.and_then(|e| e.get(section))
+                && !v.is_object()
+            {
+                return Err((
+                    who.to_string(),
+                    format!("`{section}` must be an object, found {v}"),
+                ));
             }
         }
     }

@@ -408,6 +408,8 @@ impl Scene {
     /// Stops at the first blocker found (any-hit), not the closest.
     pub fn occluded(&self, origin: Vec3, direction: Vec3, t_max: f32) -> bool {
         let (o, d) = (vec3a(origin), vec3a(direction));
+        // `!(t > 0)`, not `t <= 0`: a NaN t_max is rejected too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(t_max > 0.0) || !both_finite(o, d) {
             return false;
         }
@@ -470,6 +472,8 @@ impl Scene {
 
     /// Occlusion by testing every triangle: the oracle for [`Scene::occluded`].
     pub fn occluded_brute_force(&self, origin: Vec3, direction: Vec3, t_max: f32) -> bool {
+        // `!(t > 0)`, not `t <= 0`: a NaN t_max is rejected too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(t_max > 0.0) || !origin.is_finite() || !direction.is_finite() {
             return false;
         }
@@ -546,10 +550,10 @@ impl Scene {
         let rec = &self.tris[tri];
         let m = &self.materials[rec.material as usize];
         let mut c = m.base_color;
-        if let Some(tr) = &m.base_color_texture {
-            if let Some(tex) = self.textures.get(tr.texture as usize) {
-                c *= tex.sample(tr.apply(self.uv_at(tri, b)));
-            }
+        if let Some(tr) = &m.base_color_texture
+            && let Some(tex) = self.textures.get(tr.texture as usize)
+        {
+            c *= tex.sample(tr.apply(self.uv_at(tri, b)));
         }
         let g = &self.geometry;
         if !g.colors.is_empty() {
@@ -596,12 +600,12 @@ impl Scene {
     pub fn metallic_roughness(&self, hit: &Hit) -> Vec2 {
         let m = &self.materials[hit.material as usize];
         let mut mr = Vec2::new(m.metallic, m.roughness);
-        if let Some(tr) = &m.metallic_roughness_texture {
-            if let Some(tex) = self.textures.get(tr.texture as usize) {
-                let s = tex.sample(tr.apply(hit.uv));
-                // glTF: metalness in B, roughness in G.
-                mr *= Vec2::new(s.z, s.y);
-            }
+        if let Some(tr) = &m.metallic_roughness_texture
+            && let Some(tex) = self.textures.get(tr.texture as usize)
+        {
+            let s = tex.sample(tr.apply(hit.uv));
+            // glTF: metalness in B, roughness in G.
+            mr *= Vec2::new(s.z, s.y);
         }
         mr
     }
@@ -614,10 +618,10 @@ impl Scene {
             return Vec3::ZERO;
         }
         let mut e = m.emissive;
-        if let Some(tr) = &m.emissive_texture {
-            if let Some(tex) = self.textures.get(tr.texture as usize) {
-                e *= tex.sample(tr.apply(hit.uv)).truncate();
-            }
+        if let Some(tr) = &m.emissive_texture
+            && let Some(tex) = self.textures.get(tr.texture as usize)
+        {
+            e *= tex.sample(tr.apply(hit.uv)).truncate();
         }
         e
     }
