@@ -82,57 +82,12 @@ pub fn displaced_sphere(lat: u32, lon: u32) -> (Vec<[f32; 3]>, Vec<u32>) {
     (pos, idx)
 }
 
-/// Writes a one-mesh `.glb` (POSITION + u32 indices, one grey material).
+/// Writes a one-mesh `.glb` (POSITION + u32 indices, the loader's default
+/// material): `render bench`'s writer, to a temporary name then renamed.
 pub fn write_glb(path: &Path, pos: &[[f32; 3]], idx: &[u32]) -> std::io::Result<()> {
-    let mut bin: Vec<u8> = Vec::with_capacity(pos.len() * 12 + idx.len() * 4);
-    let (mut mn, mut mx) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-    for p in pos {
-        for k in 0..3 {
-            bin.extend_from_slice(&p[k].to_le_bytes());
-            mn[k] = mn[k].min(p[k]);
-            mx[k] = mx[k].max(p[k]);
-        }
-    }
-    let pos_len = bin.len();
-    for i in idx {
-        bin.extend_from_slice(&i.to_le_bytes());
-    }
-    let idx_len = bin.len() - pos_len;
-    let json = format!(
-        concat!(
-            r#"{{"asset":{{"version":"2.0","generator":"suite benches"}},"scene":0,"scenes":[{{"nodes":[0]}}],"#,
-            r#""nodes":[{{"mesh":0}}],"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1,"material":0}}]}}],"#,
-            r#""materials":[{{"pbrMetallicRoughness":{{"baseColorFactor":[0.8,0.8,0.8,1],"metallicFactor":0,"roughnessFactor":1}}}}],"#,
-            r#""buffers":[{{"byteLength":{}}}],"#,
-            r#""bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":{},"target":34962}},{{"buffer":0,"byteOffset":{},"byteLength":{},"target":34963}}],"#,
-            r#""accessors":[{{"bufferView":0,"componentType":5126,"count":{},"type":"VEC3","min":{:?},"max":{:?}}},{{"bufferView":1,"componentType":5125,"count":{},"type":"SCALAR"}}]}}"#
-        ),
-        bin.len(),
-        pos_len,
-        pos_len,
-        idx_len,
-        pos.len(),
-        mn,
-        mx,
-        idx.len()
-    );
-    // glTF chunks are 4-byte aligned: JSON padded with spaces, BIN with zeros.
-    let mut json = json.into_bytes();
-    json.resize(json.len().next_multiple_of(4), b' ');
-    bin.resize(bin.len().next_multiple_of(4), 0);
-    let total = 12 + 8 + json.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
+    let positions: Vec<Vec3> = pos.iter().map(|p| Vec3::from_array(*p)).collect();
     let tmp = path.with_extension("glb.tmp");
-    std::fs::write(&tmp, out)?;
+    std::fs::write(&tmp, render::bench_suite::glb_bytes(&positions, idx))?;
     std::fs::rename(tmp, path)
 }
 
