@@ -324,7 +324,7 @@ pub(crate) struct Found {
 }
 
 /// A wide BVH's leaves: single triangles (one cache line each) and packets of
-/// 2–4 (three lines), each cache-line aligned.
+/// 2–4 (160 bytes, within three lines).
 #[derive(Default)]
 struct Leaves {
     singles: Vec<Single>,

@@ -155,9 +155,10 @@ pub(crate) struct Single {
 
 /// Four triangles in SIMD lanes, for one BVH leaf of 2–4: `p[a][v]` holds coordinate `a` of vertex `v`
 /// of the four triangles. Lanes `count..4` repeat lane 0 and are masked off.
-/// Three cache lines.
+/// 160 bytes at a 32-byte boundary, so always within three cache lines (as at
+/// 64-byte alignment, which padded it to 192 B: the leaves took 17 % more).
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(64))]
+#[repr(C, align(32))]
 pub(crate) struct Tri4 {
     /// The BVH slot of lane 0; lane `l` is slot `first + l`.
     pub(crate) first: u32,
@@ -165,6 +166,8 @@ pub(crate) struct Tri4 {
     pub(crate) count: u32,
     p: [[Vec4; 3]; 3],
 }
+
+const _: () = assert!(size_of::<Tri4>() == 160);
 
 impl Tri4 {
     /// The packet of `tris` (1 to 4 triangles), the first at slot `first`.
