@@ -761,6 +761,8 @@ mod tests {
     /// The exact child boxes sit inside the CWBVH's quantized ones, at most two
     /// grid steps (the node's `e`) inside each plane, and exactly the empty
     /// slots are empty: they are the boxes the quantization rounded outward.
+    /// The leaf ranges of [`Children::leaves`] are the CWBVH's own (its count
+    /// saturating at 3).
     fn exact_boxes_inside_quantized(c: &convert::Converted) {
         assert_eq!(c.children.len(), c.cwbvh.nodes.len());
         for (n, children) in c.cwbvh.nodes.iter().zip(&c.children) {

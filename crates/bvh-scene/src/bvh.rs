@@ -37,8 +37,8 @@ impl BvhLayout {
 }
 
 /// One 8-wide node: the exact f32 boxes of its children (a CWBVH node's, taken
-/// from the BVH2 before quantization), plane-major (`planes[2a][c]` = min, `planes[2a + 1][c]` = max along axis `a`
-/// of child `c`), so the node test is plain SIMD arithmetic (obvhs' own test
+/// from the BVH2 before quantization), plane-major (`planes[2a][c]` = min,
+/// `planes[2a + 1][c]` = max along axis `a` of child `c`), so the node test is plain SIMD arithmetic (obvhs' own test
 /// spends most of its time converting the 48 quantized bytes to floats, its
 /// comment says, and clamps the entry distance to 10⁻⁴), and the eight children
 /// as [`ChildRef`]s. 224 bytes against obvhs' 80; aligned for 8-wide loads.
@@ -107,8 +107,8 @@ pub(crate) trait Primitives {
 }
 
 impl WideNode {
-    /// The node of `n` with child boxes `boxes` (the exact boxes of the BVH2
-    /// nodes the CWBVH's children came from, not its 8-bit quantized ones: those
+    /// The node of `n` with the child boxes of `info` (the exact boxes of the
+    /// BVH2 nodes the CWBVH's children came from, not its 8-bit quantized ones: those
     /// are up to two grid steps wider per side, and every extra ray they let in
     /// costs a node or leaf visit); its leaf children refer to the [`Single`]s
     /// from index `single` and the packets from index `packet` on, in slot

@@ -711,60 +711,22 @@ pub fn default_camera(bounds: &Aabb) -> Camera {
 /// tiny, it moves by the fixed `n/65536` instead. The constants are the paper's,
 /// sized for points computed from barycentrics of f32 vertices.
 ///
-/// Computed in the lanes of a `Vec3A` (no scalar saturating float→int
-/// conversion), with the one-axis-at-a-time definition
-/// ([`offset_ray_origin_scalar`], equal bit for bit, tested) as the fallback
-/// for `|256·n| ≥ 2²²` or NaN, which no unit normal reaches.
+/// `-of_i` is `wrapping_neg`: only `n ≤ −2²³` reaches `i32::MIN`, which no
+/// unit normal does.
 #[inline]
 pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
-    // 1.5·2²³: for an integral |t| < 2²², t + MAGIC is exact, lies in [2²³, 2²⁴)
-    // (ulp 1, one exponent) and its bits minus MAGIC's are t in two's complement.
-    const MAGIC: f32 = 12_582_912.0;
-    const LIMIT: f32 = 4_194_304.0;
-    let (pa, na) = (vec3a(p), vec3a(n));
-    let x = OFFSET_INT_SCALE * na;
-    // `!(|x| < 2²²)` is also true for NaN.
-    if !x.abs().cmplt(Vec3A::splat(LIMIT)).all() {
-        return offset_ray_origin_scalar(p, n);
-    }
-    // `if p < 0 { -of_i } else { of_i }` before the truncation: trunc(−x) = −trunc(x).
-    let x = Vec3A::select(pa.cmplt(Vec3A::ZERO), -x, x);
-    let y = (x.trunc() + MAGIC).to_array();
-    let pb = pa.to_array();
-    let moved = |k: usize| {
-        f32::from_bits(
-            pb[k]
-                .to_bits()
-                .wrapping_add(y[k].to_bits())
-                .wrapping_sub(MAGIC.to_bits()),
-        )
-    };
-    let moved = Vec3A::new(moved(0), moved(1), moved(2));
-    let near = pa.abs().cmplt(Vec3A::splat(OFFSET_ORIGIN));
-    Vec3::from(Vec3A::select(near, pa + OFFSET_FLOAT_SCALE * na, moved))
-}
-
-/// The constants of [`offset_ray_origin`] (Ray Tracing Gems, ch. 6): within
-/// `ORIGIN` of an axis plane the step is `FLOAT_SCALE·n` (ulps there are too
-/// small to be a safe step), elsewhere `INT_SCALE·n` ulps.
-const OFFSET_ORIGIN: f32 = 1.0 / 32.0;
-const OFFSET_FLOAT_SCALE: f32 = 1.0 / 65536.0;
-const OFFSET_INT_SCALE: f32 = 256.0;
-
-/// [`offset_ray_origin`] one axis at a time: the definition, and the reference
-/// of its test. `-of_i` is `wrapping_neg` (what release builds computed; only
-/// `n ≤ −2²³` reaches `i32::MIN`).
-#[cold]
-fn offset_ray_origin_scalar(p: Vec3, n: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
     let of = |p: f32, n: f32| -> f32 {
-        let of_i = (OFFSET_INT_SCALE * n) as i32;
+        let of_i = (INT_SCALE * n) as i32;
         let bits = p.to_bits() as i32;
         let moved =
             f32::from_bits(
                 bits.wrapping_add(if p < 0.0 { of_i.wrapping_neg() } else { of_i }) as u32,
             );
-        if p.abs() < OFFSET_ORIGIN {
-            p + OFFSET_FLOAT_SCALE * n
+        if p.abs() < ORIGIN {
+            p + FLOAT_SCALE * n
         } else {
             moved
         }
@@ -879,27 +841,6 @@ impl Job for Occluded<'_> {
 mod tests {
     use super::*;
 
-    /// SplitMix64 (fixed seed): reproducible random bit patterns.
-    struct Bits(u64);
-
-    impl Bits {
-        fn next(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-    }
-
-    /// Equal bit patterns, lane by lane (NaN payloads included).
-    fn same(a: Vec3, b: Vec3) -> bool {
-        a.to_array()
-            .iter()
-            .zip(b.to_array())
-            .all(|(x, y)| x.to_bits() == y.to_bits())
-    }
-
     /// [`both_finite`] equals `Vec3::is_finite` of both vectors with every
     /// lane of either set to each special value in turn.
     #[test]
@@ -929,86 +870,5 @@ mod tests {
                 );
             }
         }
-    }
-
-    /// The lane form against the one-axis-at-a-time definition on edge values
-    /// of every axis (zero, ±tiny, subnormals, the 1/32 boundary, ±2²³ and
-    /// ±2³¹/256 where `256·n` leaves the i32 range, huge, ∞, NaN), on random
-    /// bit patterns (every exponent), and on random unit normals at points of
-    /// every scale.
-    #[test]
-    fn offset_ray_origin_equals_its_scalar_definition() {
-        let tiny = 1e-30f32;
-        let edges = [
-            0.0,
-            -0.0,
-            tiny,
-            -tiny,
-            f32::from_bits(1),
-            -f32::from_bits(1),
-            f32::MIN_POSITIVE,
-            -f32::MIN_POSITIVE,
-            f32::MIN_POSITIVE / 3.0,
-            OFFSET_ORIGIN,
-            -OFFSET_ORIGIN,
-            f32::from_bits(OFFSET_ORIGIN.to_bits() - 1),
-            -f32::from_bits(OFFSET_ORIGIN.to_bits() - 1),
-            1.0 / 512.0,
-            0.5,
-            -0.5,
-            1.0,
-            -1.0,
-            0.999_999_9,
-            -0.999_999_9,
-            8_388_608.0,
-            -8_388_608.0,
-            8_388_607.5,
-            -8_388_608.5,
-            2_147_483_648.0 / 256.0,
-            -2_147_483_648.0 / 256.0,
-            f32::from_bits((2_147_483_648.0f32 / 256.0).to_bits() - 1),
-            1e30,
-            -1e30,
-            f32::MAX,
-            f32::MIN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NAN,
-            -f32::NAN,
-        ];
-        let mut checked = 0usize;
-        let mut check = |p: Vec3, n: Vec3| {
-            let (got, want) = (offset_ray_origin(p, n), offset_ray_origin_scalar(p, n));
-            assert!(same(got, want), "p {p:?} n {n:?}: {got:?} != {want:?}");
-            checked += 1;
-        };
-        for &a in &edges {
-            for &b in &edges {
-                for axis in 0..3 {
-                    let (mut p, mut n) = (Vec3::splat(0.3), Vec3::splat(-0.2));
-                    p[axis] = a;
-                    n[axis] = b;
-                    check(p, n);
-                    check(Vec3::splat(a), Vec3::splat(b));
-                }
-            }
-        }
-        let mut bits = Bits(0x5EED);
-        let mut any = || f32::from_bits(bits.next() as u32);
-        for _ in 0..200_000 {
-            let p = Vec3::new(any(), any(), any());
-            let n = Vec3::new(any(), any(), any());
-            check(p, n);
-        }
-        let mut bits = Bits(0xC0FFEE);
-        let mut unit = || (bits.next() >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0;
-        for _ in 0..200_000 {
-            let scale = 2.0f32.powi((unit() * 40.0) as i32);
-            let p = Vec3::new(unit(), unit(), unit()) * scale;
-            let n = Vec3::new(unit(), unit(), unit()).normalize_or_zero();
-            check(p, n);
-            check(p, -n);
-        }
-        assert!(checked > 600_000);
     }
 }
