@@ -4,7 +4,7 @@ use std::time::{Duration, Instant};
 
 use std::mem::MaybeUninit;
 
-use glam::Vec4;
+use glam::{Vec2, Vec4};
 use obvhs::{
     bvh2::Bvh2,
     cwbvh::{CwBvh, node::CwBvhNode},
@@ -18,7 +18,7 @@ use rayon::iter::{
 
 use crate::{
     BuildPreset, build,
-    triangle::{Single, SoaTriangle, Tri4},
+    triangle::{BaryTerms, Single, SoaTriangle, Tri4},
 };
 
 /// The BVH layout used for traversal.
@@ -100,10 +100,13 @@ pub(crate) trait Primitives {
     /// Distance to the slot's primitive within `[tmin, tmax]`, or ∞.
     fn slot(&mut self, tmax: f32, slot: usize) -> f32;
     /// The closest (slot, t) of the packet within `[tmin, tmax]`, the lowest
-    /// slot among equal distances.
-    fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)>;
+    /// slot among equal distances, with its barycentric terms.
+    fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32, BaryTerms)>;
     /// Distance to a one-triangle leaf within `[tmin, tmax]`, or ∞.
     fn single(&mut self, tmax: f32, leaf: &Single) -> f32;
+    /// The barycentric terms of the ray's crossing of `tri` (for a hit on a
+    /// one-triangle leaf, asked once, after the traversal).
+    fn terms(&self, tri: &SoaTriangle) -> BaryTerms;
 }
 
 impl WideNode {
@@ -318,9 +321,10 @@ pub(crate) struct Found {
     pub(crate) slot: usize,
     /// Its distance (in the BVH frame).
     pub(crate) t: f32,
-    /// Its triangle, copied from the leaf just tested (in cache) when the
-    /// layout has one: the caller need not read the slot array again.
-    pub(crate) tri: Option<SoaTriangle>,
+    /// Its barycentrics (of v1, v2), from the leaf test that found it, when
+    /// the layout has leaves (the wide one): the caller need not read and test
+    /// its triangle again.
+    pub(crate) bary: Option<Vec2>,
 }
 
 /// A wide BVH's leaves: single triangles (one cache line each) and packets of
@@ -329,19 +333,6 @@ pub(crate) struct Found {
 struct Leaves {
     singles: Vec<Single>,
     packets: Vec<Tri4>,
-}
-
-impl Leaves {
-    /// The triangle of `slot` in `leaf` (a leaf reference containing it).
-    fn triangle(&self, leaf: ChildRef, slot: usize) -> SoaTriangle {
-        let i = leaf.leaf_index();
-        if leaf.is_single() {
-            self.singles[i].tri
-        } else {
-            let p = &self.packets[i];
-            p.lane(slot - p.first as usize)
-        }
-    }
 }
 
 /// Asks Linux to back the buffer of `v` (its capacity) with transparent huge
@@ -601,7 +592,7 @@ impl WideBvh {
     ) -> Option<Found> {
         let node_ray = T::prepare(&NodeRay::new(ray));
         let mut tmax = ray.tmax;
-        let mut best: Option<(usize, f32)> = None;
+        let mut best: Option<(usize, f32, BaryTerms)> = None;
         let mut best_leaf = ChildRef::default();
         let mut sp = 0usize;
         let mut current = ChildRef::node(0);
@@ -669,30 +660,47 @@ impl WideBvh {
                 }
             } else {
                 let i = current.leaf_index();
+                // A single's terms are asked for after the traversal, if it
+                // holds the closest hit (default terms until then).
                 let hit = if current.is_single() {
                     let leaf = &self.leaves.singles[i];
-                    Some((leaf.first as usize, f.single(tmax, leaf)))
+                    Some((
+                        leaf.first as usize,
+                        f.single(tmax, leaf),
+                        BaryTerms::default(),
+                    ))
                 } else {
                     f.packet(tmax, &self.leaves.packets[i])
                 };
-                if let Some((slot, t)) = hit
+                if let Some((slot, t, terms)) = hit
                     && t < tmax
                 {
                     tmax = t;
-                    best = Some((slot, t));
+                    best = Some((slot, t, terms));
                     best_leaf = current;
                     if query == Query::Any {
-                        return Some(Found { slot, t, tri: None });
+                        return Some(Found {
+                            slot,
+                            t,
+                            bary: None,
+                        });
                     }
                 }
             }
             // Pop the nearest entry not beyond the closest hit so far.
             loop {
                 if sp == 0 {
-                    return best.map(|(slot, t)| Found {
-                        slot,
-                        t,
-                        tri: Some(self.leaves.triangle(best_leaf, slot)),
+                    return best.map(|(slot, t, terms)| {
+                        let terms = if best_leaf.is_single() {
+                            f.terms(&self.leaves.singles[best_leaf.leaf_index()].tri)
+                        } else {
+                            terms
+                        };
+                        Found {
+                            slot,
+                            t,
+                            bary: Some(terms.barycentrics()),
+                        }
                     });
                 }
                 sp -= 1;
@@ -800,7 +808,7 @@ impl Accel {
                     .then_some(Found {
                         slot: hit.primitive_id as usize,
                         t: hit.t,
-                        tri: None,
+                        bary: None,
                     })
             }
         }
@@ -872,22 +880,28 @@ mod tests {
             self.0.intersect(&self.1[slot], tmax)
         }
 
-        fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
+        fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32, BaryTerms)> {
             let packet = self.0.intersect4(leaf, tmax);
-            // The packet test equals the scalar one lane by lane, bit for bit.
+            // The packet test equals the scalar one lane by lane, bit for bit,
+            // and so do its barycentrics.
             let first = leaf.first as usize;
             let best = closest_in_order(first..first + leaf.count as usize, tmax, |slot, tmax| {
                 self.slot(tmax, slot)
             });
+            let bits = |b: Vec2| b.to_array().map(f32::to_bits);
             assert_eq!(
-                packet.map(|(s, t)| (s, t.to_bits())),
-                best.map(|(s, t)| (s, t.to_bits()))
+                packet.map(|(s, t, terms)| (s, t.to_bits(), bits(terms.barycentrics()))),
+                best.map(|(s, t)| (s, t.to_bits(), bits(self.0.barycentrics(&self.1[s]))))
             );
             packet
         }
 
         fn single(&mut self, tmax: f32, leaf: &Single) -> f32 {
             self.0.intersect(&leaf.tri, tmax)
+        }
+
+        fn terms(&self, tri: &SoaTriangle) -> BaryTerms {
+            self.0.bary_terms(tri)
         }
     }
 

@@ -8,7 +8,7 @@ use obvhs::triangle::Triangle;
 
 use crate::bvh::{Accel, BvhLayout, Job, NodeTest, Primitives};
 use crate::load::{self, Geometry, TriRecord};
-use crate::triangle::{ShearedRay, Single, SoaTriangle, Tri4, closest_in_order};
+use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4, closest_in_order};
 use crate::{
     Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
     PrimitiveHit, Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
@@ -72,22 +72,19 @@ fn bvh_scale(positions: &[Vec3]) -> f32 {
     2.0f32.powi(k)
 }
 
-/// `v / |v|`, or `None` where the reciprocal length is not a positive finite
-/// number (zero, subnormal or non-finite `v`): `Vec3::try_normalize`, bit for
-/// bit (the same `1/sqrt(v·v)` times `v`), with its test as two comparisons
-/// (`0 < r < ∞` is false for NaN) instead of a float classification. Helper
-/// of [`Scene::make_hit`].
+/// `a / |a|` and `b / |b|`, each `None` where its reciprocal length is not a
+/// positive finite number (zero, subnormal or non-finite vector):
+/// `Vec3::try_normalize` of both, bit for bit (the same `1/sqrt(v·v)` times
+/// `v`; IEEE square roots and quotients are correctly rounded lane by lane),
+/// with the square roots and the divisions of both done as one 4-lane
+/// operation each, so the hit's two normalisations cost one latency chain,
+/// and the test as two comparisons (`0 < r < ∞` is false for NaN) instead of a
+/// float classification. Helper of [`Scene::make_hit`].
 #[inline(always)]
-fn unit_or_none(v: Vec3A) -> Option<Vec3A> {
-    let r = 1.0 / v.dot(v).sqrt();
-    (r > 0.0 && r < f32::INFINITY).then(|| v * r)
-}
-
-/// [`unit_or_none`] or zero: `Vec3::normalize_or_zero`, bit for bit. Helper of
-/// [`Scene::make_hit`].
-#[inline(always)]
-fn unit_or_zero(v: Vec3A) -> Vec3A {
-    unit_or_none(v).unwrap_or(Vec3A::ZERO)
+fn units_or_none(a: Vec3A, b: Vec3A) -> (Option<Vec3A>, Option<Vec3A>) {
+    let r = (Vec4::ONE / Vec4::new(a.dot(a), b.dot(b), 1.0, 1.0).sqrt()).to_array();
+    let unit = |v: Vec3A, r: f32| (r > 0.0 && r < f32::INFINITY).then(|| v * r);
+    (unit(a, r[0]), unit(b, r[1]))
 }
 
 /// `a.is_finite() && b.is_finite()` as one lane-wise test: `|x| < ∞` is
@@ -428,8 +425,10 @@ impl Scene {
                 best = (t, slot);
             }
         }
-        (best.1 != usize::MAX)
-            .then(|| self.make_hit(&ray, &sheared, &self.slots[best.1], best.1, best.0))
+        (best.1 != usize::MAX).then(|| {
+            let b = sheared.barycentrics(&self.slots[best.1]);
+            self.make_hit(&ray, b, best.1, best.0)
+        })
     }
 
     /// [`Scene::intersect_brute_force`] of every ray of `rays`, with identical
@@ -465,7 +464,7 @@ impl Scene {
             .zip(best)
             .map(|((ray, sheared), (t, slot))| {
                 (slot != usize::MAX)
-                    .then(|| self.make_hit(ray, sheared, &self.slots[slot], slot, t))
+                    .then(|| self.make_hit(ray, sheared.barycentrics(&self.slots[slot]), slot, t))
             })
             .collect()
     }
@@ -482,24 +481,17 @@ impl Scene {
         (0..self.slots.len()).any(|slot| self.test(&sheared, ray.tmax, slot) < ray.tmax)
     }
 
-    /// `ray` and `t` are in the BVH frame; `vertices` is the slot's triangle.
+    /// `ray` and `t` are in the BVH frame; `b` are the hit's barycentrics
+    /// (of v1, v2) on the slot's triangle.
     ///
     /// Inlined into the query (so it is compiled with the query's vector
     /// width, `bvh::run_avx`) and computed in `Vec3A` lanes: every lane's
     /// products and sums are those of the `Vec3` formulas, in the same order,
     /// so the hit is the same bit for bit.
     #[inline(always)]
-    fn make_hit(
-        &self,
-        ray: &Ray,
-        sheared: &ShearedRay,
-        vertices: &SoaTriangle,
-        slot: usize,
-        t: f32,
-    ) -> Hit {
+    fn make_hit(&self, ray: &Ray, b: Vec2, slot: usize, t: f32) -> Hit {
         let tri = self.tri_of_slot(slot);
         let rec = &self.tris[tri];
-        let b = sheared.barycentrics(vertices);
         let [i0, i1, i2] = rec.vertices.map(|v| v as usize);
         let g = &self.geometry;
         let (p0, p1, p2) = (
@@ -511,10 +503,11 @@ impl Scene {
         // The point from barycentrics, not origin + t·dir: its error is relative to
         // the vertices only, which is what the origin offset is sized for (RT Gems ch. 6).
         let point = p0 * b0 + p1 * b.x + p2 * b.y;
-        let ng = unit_or_zero((p1 - p0).cross(p2 - p0));
         let ns =
             vec3a(g.normals[i0]) * b0 + vec3a(g.normals[i1]) * b.x + vec3a(g.normals[i2]) * b.y;
-        let ns = match unit_or_none(ns) {
+        let (ng, ns) = units_or_none((p1 - p0).cross(p2 - p0), ns);
+        let ng = ng.unwrap_or(Vec3A::ZERO);
+        let ns = match ns {
             Some(n) if n.dot(ng) < 0.0 => -n,
             Some(n) => n,
             None => ng,
@@ -762,12 +755,18 @@ impl Primitives for Tester<'_> {
     }
 
     #[inline(always)]
-    fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
+    fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32, BaryTerms)> {
         if self.scene.any_masked {
-            self.scene.test_slots(self.ray, tmax, leaf)
+            let (slot, t) = self.scene.test_slots(self.ray, tmax, leaf)?;
+            Some((slot, t, self.ray.bary_terms(&self.scene.slots[slot])))
         } else {
             self.ray.intersect4(leaf, tmax)
         }
+    }
+
+    #[inline(always)]
+    fn terms(&self, tri: &SoaTriangle) -> BaryTerms {
+        self.ray.bary_terms(tri)
     }
 }
 
@@ -775,19 +774,21 @@ impl Primitives for Tester<'_> {
 // the CPU supports inlined into the whole query (ray setup, traversal,
 // primitive tests, hit data).
 
-/// The closest hit of `ray` with node test `T`: the ray in the BVH frame, its
-/// sheared form, the slot, the distance and the slot's triangle.
+/// The closest hit of `ray` with node test `T`: the ray in the BVH frame, the
+/// slot, the distance and the barycentrics.
 #[inline(always)]
 fn closest<T: NodeTest>(
     scene: &Scene,
     accel: &Accel,
     ray: &Ray,
-) -> Option<(Ray, ShearedRay, usize, f32, SoaTriangle)> {
+) -> Option<(Ray, usize, f32, Vec2)> {
     let r = scene.to_bvh(ray);
     let sheared = ShearedRay::new(&r);
     let found = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
-    let tri = found.tri.unwrap_or(scene.slots[found.slot]);
-    Some((r, sheared, found.slot, found.t, tri))
+    let bary = found
+        .bary
+        .unwrap_or_else(|| sheared.barycentrics(&scene.slots[found.slot]));
+    Some((r, found.slot, found.t, bary))
 }
 
 /// [`Scene::intersect`].
@@ -799,8 +800,8 @@ impl Job for Intersect<'_> {
     #[inline(always)]
     fn run<T: NodeTest>(self, accel: &Accel) -> Option<Hit> {
         let Intersect(scene, ray) = self;
-        let (r, sheared, slot, t, tri) = closest::<T>(scene, accel, ray)?;
-        Some(scene.make_hit(&r, &sheared, &tri, slot, t))
+        let (r, slot, t, bary) = closest::<T>(scene, accel, ray)?;
+        Some(scene.make_hit(&r, bary, slot, t))
     }
 }
 
@@ -813,10 +814,10 @@ impl Job for IntersectPrimitive<'_> {
     #[inline(always)]
     fn run<T: NodeTest>(self, accel: &Accel) -> Option<PrimitiveHit> {
         let IntersectPrimitive(scene, ray) = self;
-        let (_, sheared, slot, t, tri) = closest::<T>(scene, accel, ray)?;
+        let (_, slot, t, bary) = closest::<T>(scene, accel, ray)?;
         Some(PrimitiveHit {
             t: t / scene.scale,
-            barycentrics: sheared.barycentrics(&tri),
+            barycentrics: bary,
             primitive: scene.tri_of_slot(slot) as u32,
         })
     }
@@ -840,6 +841,42 @@ impl Job for Occluded<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`units_or_none`] equals `Vec3::try_normalize` of each vector, bit for
+    /// bit, for ordinary, tiny, huge, zero and non-finite vectors (in both
+    /// argument positions, so each lane of the fused division is checked).
+    #[test]
+    fn units_or_none_equals_try_normalize() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            -3.25,
+            1e-20,
+            f32::from_bits(1),
+            1e19,
+            f32::MAX,
+            f32::INFINITY,
+            f32::NAN,
+        ];
+        let bits = |v: Option<Vec3A>| v.map(|v| v.to_array().map(f32::to_bits));
+        let mut vectors = vec![Vec3::new(0.3, -0.7, 0.2), Vec3::new(1e-3, 2e-3, -5e-4)];
+        for &x in &values {
+            for lane in 0..3 {
+                let mut v = [0.5f32, -0.25, 2.0];
+                v[lane] = x;
+                vectors.push(Vec3::from_array(v));
+                vectors.push(Vec3::splat(x));
+            }
+        }
+        for &a in &vectors {
+            for &b in &vectors {
+                let (ua, ub) = units_or_none(a.into(), b.into());
+                assert_eq!(bits(ua), bits(a.try_normalize().map(Vec3A::from)), "{a:?}");
+                assert_eq!(bits(ub), bits(b.try_normalize().map(Vec3A::from)), "{b:?}");
+            }
+        }
+    }
 
     /// [`both_finite`] equals `Vec3::is_finite` of both vectors with every
     /// lane of either set to each special value in turn.

@@ -134,13 +134,41 @@ impl ShearedRay {
 
     /// Barycentric weights (of v1, v2) of the ray's crossing of `tri`'s plane.
     pub(crate) fn barycentrics(&self, tri: &SoaTriangle) -> Vec2 {
+        self.bary_terms(tri).barycentrics()
+    }
+
+    /// [`BaryTerms`] of the ray's crossing of `tri`'s plane, in single
+    /// precision (Woop et al. eq. 6, the operations of [`ShearedRay::edges`]
+    /// before its double-precision fallback).
+    pub(crate) fn bary_terms(&self, tri: &SoaTriangle) -> BaryTerms {
         let (x, y, _) = self.transform(tri);
         let uvw = x.zxy() * y.yzx() - y.zxy() * x.yzx();
-        let det = uvw.x + uvw.y + uvw.z;
-        if det == 0.0 {
+        BaryTerms {
+            v: uvw.y,
+            w: uvw.z,
+            det: uvw.x + uvw.y + uvw.z,
+        }
+    }
+}
+
+/// A hit's barycentric weights before the division: the edge functions `V`,
+/// `W` of v1, v2 and `det = (U + V) + W` (Woop et al. eq. 6–7), so that a
+/// traversal keeps them from the packet test that found the hit, and divides
+/// once, at the end.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct BaryTerms {
+    v: f32,
+    w: f32,
+    det: f32,
+}
+
+impl BaryTerms {
+    /// `(V, W) / det`: the weights of v1 and v2 (zero for an edge-on triangle).
+    pub(crate) fn barycentrics(self) -> Vec2 {
+        if self.det == 0.0 {
             return Vec2::ZERO;
         }
-        Vec2::new(uvw.y, uvw.z) / det
+        Vec2::new(self.v, self.w) / self.det
     }
 }
 
@@ -199,14 +227,16 @@ impl Tri4 {
 impl ShearedRay {
     /// [`ShearedRay::intersect`] of the four lanes at once: the closest lane
     /// within `[tmin, tmax]` (the lowest among equal distances, as the scalar
-    /// test in slot order finds) as (slot, t). Every lane performs the scalar
+    /// test in slot order finds) as (slot, t, its [`ShearedRay::bary_terms`]:
+    /// the same lane values, so the hit's barycentrics need no second test
+    /// of its triangle). Every lane performs the scalar
     /// test's operations in the same order (sheared vertices, edge functions
     /// `(U, V, W)`, `det = (U + V) + W`, `T = (U·Az + V·Bz) + W·Cz` with z scaled
     /// by 1/dz), so the distances are bit-identical to it; a packet in which an
     /// edge function rounds to zero takes the scalar path, lane by lane, for
     /// its double-precision recomputation (Woop et al. §3.3).
     #[inline(always)]
-    pub(crate) fn intersect4(&self, tri: &Tri4, tmax: f32) -> Option<(usize, f32)> {
+    pub(crate) fn intersect4(&self, tri: &Tri4, tmax: f32) -> Option<(usize, f32, BaryTerms)> {
         let [kx, ky, kz] = self.k;
         let o = self.o.map(Vec4::splat);
         let s = self.s.map(Vec4::splat);
@@ -248,16 +278,24 @@ impl ShearedRay {
                 best = l;
             }
         }
-        Some((tri.first as usize + best, ts[best]))
+        // No edge function of a valid lane is zero here, so the scalar test
+        // would not have recomputed them: these are `bary_terms`' values.
+        let terms = BaryTerms {
+            v: v.to_array()[best],
+            w: w.to_array()[best],
+            det: det.to_array()[best],
+        };
+        Some((tri.first as usize + best, ts[best], terms))
     }
 
     /// The scalar test on each lane in order, keeping the first smallest distance.
     #[cold]
-    fn intersect4_by_lane(&self, tri: &Tri4, tmax: f32) -> Option<(usize, f32)> {
+    fn intersect4_by_lane(&self, tri: &Tri4, tmax: f32) -> Option<(usize, f32, BaryTerms)> {
         let first = tri.first as usize;
-        closest_in_order(first..first + tri.count as usize, tmax, |slot, tmax| {
+        let (slot, t) = closest_in_order(first..first + tri.count as usize, tmax, |slot, tmax| {
             self.intersect(&tri.lane(slot - first), tmax)
-        })
+        })?;
+        Some((slot, t, self.bary_terms(&tri.lane(slot - first))))
     }
 }
 
