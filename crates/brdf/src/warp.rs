@@ -67,16 +67,17 @@ pub fn sample_concentric_disk(u: Vec2) -> Vec2 {
     if o == Vec2::ZERO {
         return Vec2::ZERO;
     }
-    // θ = φ (first case) or π/2 − φ (second), with φ ∈ [−π/4, π/4]; so
+    // θ = φ (first case, |o.x| > |o.y|: r = o.x, φ = π/4 · o.y/o.x) or π/2 − φ
+    // (second: r = o.y, φ = π/4 · o.x/o.y), with φ ∈ [−π/4, π/4]; so
     // (cos θ, sin θ) = (cos φ, sin φ) or (sin φ, cos φ), and only the small
-    // angle φ goes through `sin_cos_quarter`.
-    if o.x.abs() > o.y.abs() {
-        let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.y / o.x));
-        o.x * Vec2::new(c, s)
-    } else {
-        let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.x / o.y));
-        o.y * Vec2::new(s, c)
-    }
+    // angle φ goes through `sin_cos_quarter`. The case picks operands by
+    // selects, not a branch: it is a coin flip per sample (a mispredicted
+    // branch every other draw), and both cases then run the same operations.
+    let first = o.x.abs() > o.y.abs();
+    let (r, t) = if first { (o.x, o.y) } else { (o.y, o.x) };
+    let (s, c) = sin_cos_quarter(FRAC_PI_4 * (t / r));
+    let (a, b) = if first { (c, s) } else { (s, c) };
+    r * Vec2::new(a, b)
 }
 
 /// `(sin x, cos x)` for `|x| ≤ π/4` by the minimax polynomials of Cephes'
@@ -323,6 +324,49 @@ mod tests {
             let rel = |a: f32, b: f64| ((f64::from(a) - b) / b.abs().max(1e-30)).abs();
             assert!(x == 0.0 || rel(s, s64) < 2e-7, "sin {x}: {s} vs {s64}");
             assert!(rel(c, c64) < 2e-7, "cos {x}: {c} vs {c64}");
+        }
+    }
+
+    /// The select form of the concentric map equals the branchy form it
+    /// replaced (the first case's operands, else the second's), bit for bit,
+    /// on a dense grid, the diagonals |o.x| = |o.y|, the axes, and the centre.
+    #[test]
+    fn concentric_disk_selects_equal_the_branches() {
+        fn branchy(u: Vec2) -> Vec2 {
+            let o = 2.0 * u - Vec2::ONE;
+            if o == Vec2::ZERO {
+                return Vec2::ZERO;
+            }
+            if o.x.abs() > o.y.abs() {
+                let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.y / o.x));
+                o.x * Vec2::new(c, s)
+            } else {
+                let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.x / o.y));
+                o.y * Vec2::new(s, c)
+            }
+        }
+        let n = 1024;
+        let grid = (0..n)
+            .flat_map(|i| (0..n).map(move |j| Vec2::new(i as f32 / n as f32, j as f32 / n as f32)));
+        let diagonals = (0..n).flat_map(|i| {
+            let t = i as f32 / n as f32;
+            [
+                Vec2::new(t, t),
+                Vec2::new(t, 1.0 - t),
+                Vec2::new(0.5, t),
+                Vec2::new(t, 0.5),
+            ]
+        });
+        for u in grid
+            .chain(diagonals)
+            .chain([Vec2::splat(0.5), Vec2::splat(1.0 - f32::EPSILON)])
+        {
+            let (a, b) = (sample_concentric_disk(u), branchy(u));
+            assert_eq!(
+                (a.x.to_bits(), a.y.to_bits()),
+                (b.x.to_bits(), b.y.to_bits()),
+                "{u}: {a} vs {b}"
+            );
         }
     }
 

@@ -145,11 +145,37 @@ impl PhysicalBsdf {
         self.material.pdf(wo, wi)
     }
     /// `(self.eval(wo, wi), self.pdf(wo, wi))` in one dispatch.
+    ///
+    /// The Lambert case (a few operations) is inlined into the caller, the
+    /// others are called: [`Material::eval_pdf`]'s own arm, the same code.
+    #[inline(always)]
     pub fn eval_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
-        self.material.eval_pdf(wo, wi)
+        match &self.material {
+            Material::Lambert(m) => m.eval_pdf(wo, wi),
+            other => eval_pdf_out_of_line(other, wo, wi),
+        }
     }
+    /// [`Material::sample`]. The Lambert case is inlined into the caller, so
+    /// its sample comes back in registers (not through memory, where loading
+    /// the vectors right after the callee's scalar stores stalls on store
+    /// forwarding); the others are called.
+    #[inline(always)]
     pub fn sample(&self, wo: Vec3, uc: f32, u: glam::Vec2) -> Option<brdf::BsdfSample> {
-        self.material.sample(wo, uc, u)
+        match &self.material {
+            Material::Lambert(m) => m.sample(wo, uc, u),
+            other => {
+                // Read back field by field: the two arms then meet in
+                // registers, not in the callee's return slot (which the
+                // Lambert arm would otherwise fill with scalar stores).
+                let s = sample_out_of_line(other, wo, uc, u)?;
+                Some(brdf::BsdfSample {
+                    wi: Vec3::new(s.wi.x, s.wi.y, s.wi.z),
+                    f: Vec3::new(s.f.x, s.f.y, s.f.z),
+                    pdf: s.pdf,
+                    lobe: s.lobe,
+                })
+            }
+        }
     }
 
     /// `false` when [`Self::sample`] ignores its lobe-selection number `uc`: a
@@ -158,6 +184,18 @@ impl PhysicalBsdf {
     pub fn uses_lobe_choice(&self) -> bool {
         !matches!(self.material, Material::Lambert(_))
     }
+}
+
+/// `m.eval_pdf(wo, wi)`, kept out of line (the glossy models are long).
+#[inline(never)]
+fn eval_pdf_out_of_line(m: &Material, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+    m.eval_pdf(wo, wi)
+}
+
+/// `m.sample(wo, uc, u)`, kept out of line (the glossy models are long).
+#[inline(never)]
+fn sample_out_of_line(m: &Material, wo: Vec3, uc: f32, u: Vec2) -> Option<brdf::BsdfSample> {
+    m.sample(wo, uc, u)
 }
 
 /// Both readings of the material at one surface point.
@@ -404,6 +442,42 @@ mod tests {
                 assert_eq!(format!("{:?}", m.sample(wo, uc, u)), reference);
             }
         }
+    }
+
+    /// `PhysicalBsdf::sample` and `eval_pdf` (Lambert inlined, the others
+    /// called and read back field by field) equal `Material`'s, bit for bit,
+    /// for Lambert, both mixtures and a grid of directions and numbers.
+    #[test]
+    fn inlined_dispatch_equals_the_material() {
+        let bsdfs = [
+            from_pbr(Vec3::new(0.2, 0.5, 0.9), 0.0, 1.0).bsdf,
+            from_pbr(Vec3::new(0.8, 0.6, 0.3), 0.3, 0.4).bsdf,
+            PhysicalBsdf::new(Vec3::splat(0.3), Vec3::splat(0.5), 30.0, LobeForm::Mirror),
+        ];
+        let wos = [
+            Vec3::Z,
+            Vec3::new(0.3, 0.1, 0.9).normalize(),
+            Vec3::new(-0.9, 0.2, 0.05).normalize(),
+            Vec3::new(0.1, 0.2, -0.9).normalize(),
+        ];
+        let mut checked = 0;
+        for b in &bsdfs {
+            for wo in wos {
+                for k in 0..400 {
+                    let u = glam::Vec2::new((k % 20) as f32 / 20.0, (k / 20) as f32 / 20.0);
+                    let uc = ((k * 7) % 13) as f32 / 13.0;
+                    let (s, reference) = (b.sample(wo, uc, u), b.material.sample(wo, uc, u));
+                    assert_eq!(format!("{s:?}"), format!("{reference:?}"), "{wo} {u} {uc}");
+                    let wi = Vec3::new(u.x - 0.5, u.y - 0.5, uc - 0.3).normalize_or_zero();
+                    assert_eq!(
+                        format!("{:?}", b.eval_pdf(wo, wi)),
+                        format!("{:?}", b.material.eval_pdf(wo, wi))
+                    );
+                    checked += usize::from(s.is_some());
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} samples");
     }
 
     #[test]

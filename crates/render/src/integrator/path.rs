@@ -128,15 +128,45 @@ pub(super) fn li<S: SkipSampler>(
             let li = ps.distance.map_or(ps.intensity, |d| ps.intensity / (d * d));
             l += beta * Vec3A::from(f) * Vec3A::from(li) * wi.z;
         }
-        // One emissive triangle, MIS against the BSDF. Without emissive
-        // triangles `sample_area` returns `None` for any numbers: its
-        // dimension is skipped (the later ones keep their values).
-        let area_sample = if has_area {
-            ctx.lights.sample_area(sp.p, sampler.next_2d())
+        // This vertex's random numbers, in its dimension order: the emitter
+        // point, the environment direction, the lobe choice, the BSDF
+        // direction (then, from the fourth bounce on, Russian roulette). A
+        // dimension whose value would not be used is skipped: without emissive
+        // triangles `sample_area` returns `None` for any numbers, a black
+        // environment samples nothing, and a single-lobe BSDF ignores the
+        // lobe choice (any value gives the same sample); the later dimensions
+        // keep their values.
+        let u_area = if has_area {
+            Some(sampler.next_2d())
         } else {
             sampler.skip_2d();
             None
         };
+        let u_env = if env_black {
+            sampler.skip_2d();
+            None
+        } else {
+            Some(sampler.next_2d())
+        };
+        let uc = if bsdf.uses_lobe_choice() {
+            sampler.next_1d()
+        } else {
+            sampler.skip_1d();
+            0.0
+        };
+        let u = sampler.next_2d();
+
+        // The light sample and the BSDF sample (with the ray it continues
+        // on) depend on nothing the shadow rays find, so both are computed
+        // before either shadow ray: their division and square-root chains
+        // overlap instead of waiting on each other and on the traversal.
+        let area_sample = u_area.and_then(|u| ctx.lights.sample_area(sp.p, u));
+        let continuation = bsdf.sample(wo, uc, u).map(|s| {
+            let wi = sp.frame.to_world(s.wi);
+            (s, wi, Ray::new(Vec3A::from(origin), wi, 0.0, f32::INFINITY))
+        });
+
+        // One emissive triangle, MIS against the BSDF.
         if let Some(a) = area_sample
             && a.radiance.max_element() > 0.0
         {
@@ -154,15 +184,8 @@ pub(super) fn li<S: SkipSampler>(
                 }
             }
         }
-        // One environment direction, MIS against the BSDF (none from a black
-        // environment, whatever the numbers: its dimension is skipped).
-        let env_sample = if env_black {
-            sampler.skip_2d();
-            None
-        } else {
-            ctx.environment.sample(sampler.next_2d())
-        };
-        if let Some(e) = env_sample
+        // One environment direction, MIS against the BSDF.
+        if let Some(e) = u_env.and_then(|u| ctx.environment.sample(u))
             && e.radiance.max_element() > 0.0
             && sp.same_side(e.wi.into())
         {
@@ -177,19 +200,10 @@ pub(super) fn li<S: SkipSampler>(
             }
         }
 
-        // BSDF sampling of the next direction. A single-lobe BSDF ignores the
-        // lobe choice `uc`: its dimension is skipped (any value gives the same sample).
-        let uc = if bsdf.uses_lobe_choice() {
-            sampler.next_1d()
-        } else {
-            sampler.skip_1d();
-            0.0
-        };
-        let u = sampler.next_2d();
-        let Some(s) = bsdf.sample(wo, uc, u) else {
+        // BSDF sampling of the next direction.
+        let Some((s, wi, next_ray)) = continuation else {
             break;
         };
-        let wi = sp.frame.to_world(s.wi);
         if !sp.same_side(wi) {
             break;
         }
@@ -206,7 +220,7 @@ pub(super) fn li<S: SkipSampler>(
             beta /= q;
         }
         prev = Some((sp.p.into(), s.pdf));
-        ray = Ray::new(Vec3A::from(origin), wi, 0.0, f32::INFINITY);
+        ray = next_ray;
     }
     counters.rays += rays;
     let l = Vec3::from(l);
