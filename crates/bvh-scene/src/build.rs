@@ -97,13 +97,15 @@ use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
     bvh2::{Bvh2, leaf_collapser::collapse, reinsertion::ReinsertionOptimizer},
-    ploc::{PlocBuilder, PlocSearchDistance},
+    ploc::{PlocBuilder, PlocSearchDistance, SortPrecision},
     splits::split_aabbs_preset,
     triangle::Triangle,
 };
 use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::BuildPreset;
+
+mod ploc;
 
 pub(crate) use convert::{Children, Converted};
 
@@ -152,8 +154,22 @@ fn pad_all(aabbs: &mut [Aabb], pad: f32) {
     }
 }
 
+/// Which PLOC builds the tree of the presets without pre-splits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Ploc {
+    /// [`ploc::build`]: every pass parallel.
+    Ours,
+    /// obvhs' `PlocBuilder`: the same tree (tests compare them).
+    #[cfg(test)]
+    Obvhs,
+}
+
 /// PLOC + reinsertion: the binary tree both layouts start from.
 fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
+    ploc_bvh2_with(triangles, config, Ploc::Ours)
+}
+
+fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bvh2 {
     let mut aabbs: Vec<Aabb> = triangles.par_iter().map(Triangle::aabb).collect();
     let pad = box_padding(&aabbs);
     let mut bvh2 = if config.pre_split {
@@ -182,13 +198,21 @@ fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
         )
     } else {
         pad_all(&mut aabbs, pad);
-        PlocBuilder::with_capacity(triangles.len()).build(
-            config.ploc_search_distance,
-            &aabbs,
-            (0..triangles.len() as u32).collect(),
-            config.sort_precision,
-            config.search_depth_threshold,
-        )
+        match (config.sort_precision, which) {
+            // obvhs' tree, node for node, with every pass parallel.
+            (SortPrecision::U64, Ploc::Ours) => ploc::build(
+                &aabbs,
+                config.ploc_search_distance,
+                config.search_depth_threshold,
+            ),
+            _ => PlocBuilder::with_capacity(triangles.len()).build(
+                config.ploc_search_distance,
+                &aabbs,
+                (0..triangles.len() as u32).collect(),
+                config.sort_precision,
+                config.search_depth_threshold,
+            ),
+        }
     };
     bvh2.uses_spatial_splits = config.pre_split;
     let mut reinsertion = ReinsertionOptimizer::default();
@@ -717,7 +741,7 @@ mod tests {
 
     /// A bumpy grid of 2·n² triangles plus `soup` random ones (fixed LCG seed):
     /// coherent surface and overlapping clutter.
-    fn mesh(n: usize, soup: usize) -> Vec<Triangle> {
+    pub(super) fn mesh(n: usize, soup: usize) -> Vec<Triangle> {
         let h = |x: f32, z: f32| 0.2 * (7.0 * x).sin() * (5.0 * z).cos();
         let p = |i: usize, j: usize| {
             let (x, z) = (i as f32 / n as f32, j as f32 / n as f32);
@@ -878,5 +902,127 @@ mod tests {
         seen.sort_unstable();
         assert!(seen.iter().copied().eq(0..tris.len() as u32));
         assert!(ranges.iter().any(|&(_, n)| n == 4), "no leaf of 4");
+    }
+}
+
+#[cfg(test)]
+mod ploc_tests {
+    use std::path::PathBuf;
+
+    use glam::Vec3A;
+
+    use super::tests::mesh;
+    use super::*;
+
+    /// The CWBVH's SAH of the module doc: (N, T) = (Σ internal child box half
+    /// areas, Σ leaf child half area × primitives), both over the root's.
+    fn sah(c: &Converted) -> (f64, f64) {
+        let root = c.cwbvh.total_aabb.half_area() as f64;
+        let (mut n, mut t) = (0.0, 0.0);
+        for (node, children) in c.cwbvh.nodes.iter().zip(&c.children) {
+            for k in 0..8 {
+                if node.is_child_empty(k) {
+                    continue;
+                }
+                let a = children.boxes[k].half_area() as f64;
+                match children.leaves[k] {
+                    (_, 0) => n += a,
+                    (_, count) => t += a * count as f64,
+                }
+            }
+        }
+        (n / root, t / root)
+    }
+
+    fn cwbvh_with(tris: &[Triangle], preset: BuildPreset, which: Ploc) -> Converted {
+        let config = params(preset);
+        convert::bvh2_to_cwbvh(
+            &ploc_bvh2_with(tris, &config, which),
+            config.max_prims_per_leaf.clamp(1, MAX_LEAF),
+            convert::LeafCost::PACKET,
+            convert::Emission::Wide,
+        )
+    }
+
+    fn same(a: &Converted, b: &Converted, what: &str) {
+        assert!(a.cwbvh.nodes == b.cwbvh.nodes, "{what}: nodes differ");
+        assert_eq!(
+            a.cwbvh.primitive_indices, b.cwbvh.primitive_indices,
+            "{what}"
+        );
+        assert_eq!(a.children.len(), b.children.len(), "{what}");
+        for (x, y) in a.children.iter().zip(&b.children) {
+            assert_eq!(x.leaves, y.leaves, "{what}");
+            assert!(x.boxes == y.boxes, "{what}: child boxes differ");
+        }
+    }
+
+    /// The whole build (our PLOC, obvhs' reinsertion, our conversion) gives the
+    /// same CWBVH, bit for bit, with 1 and 3 rayon threads (the renderer
+    /// promises the same image for any thread count), and the same as with
+    /// obvhs' PLOC: hence the same SAH (printed for the module doc). 220 k
+    /// triangles: every parallel path of the builder forks.
+    #[test]
+    fn same_tree_for_any_thread_count_and_as_obvhs_ploc() {
+        let tris = mesh(300, 40_000);
+        let pool = |t| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .unwrap()
+        };
+        let one = pool(1).install(|| cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours));
+        let three = pool(3).install(|| cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours));
+        same(&one, &three, "1 vs 3 threads");
+        let bvh2_one = pool(1).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)));
+        let bvh2_three = pool(3).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)));
+        assert_eq!(bvh2_one.nodes.len(), bvh2_three.nodes.len());
+        for (a, b) in bvh2_one.nodes.iter().zip(&bvh2_three.nodes) {
+            assert_eq!(
+                ploc::tests::bits(a),
+                ploc::tests::bits(b),
+                "BVH2, 1 vs 3 threads"
+            );
+        }
+        for preset in [BuildPreset::Fastest, BuildPreset::Fast, BuildPreset::Medium] {
+            let theirs = cwbvh_with(&tris, preset, Ploc::Obvhs);
+            let ours = cwbvh_with(&tris, preset, Ploc::Ours);
+            same(&ours, &theirs, &format!("{preset:?}: ours vs obvhs' PLOC"));
+            eprintln!("{preset:?} mesh(300, 40000): (N, T) = {:?}", sah(&ours));
+        }
+    }
+
+    /// The same on the Stanford bunny (69 k triangles), if the assets exist.
+    #[test]
+    fn bunny_same_tree_as_obvhs_ploc() {
+        let dir = std::env::var_os("RENDER_ASSETS")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| {
+                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/assets")
+            });
+        let path = dir.join("gltf/stanford/bunny.glb");
+        if !path.is_file() {
+            eprintln!("skipping: {} not found (set RENDER_ASSETS)", path.display());
+            return;
+        }
+        let loaded = crate::load::load(&path, &crate::LoadOptions::default()).unwrap();
+        let p = &loaded.geometry.positions;
+        let tris: Vec<Triangle> = loaded
+            .geometry
+            .triangles
+            .iter()
+            .map(|r| {
+                let v = |i: usize| Vec3A::from(p[r.vertices[i] as usize]);
+                Triangle {
+                    v0: v(0),
+                    v1: v(1),
+                    v2: v(2),
+                }
+            })
+            .collect();
+        let ours = cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours);
+        let theirs = cwbvh_with(&tris, BuildPreset::Medium, Ploc::Obvhs);
+        same(&ours, &theirs, "bunny");
+        eprintln!("Medium bunny: (N, T) = {:?}", sah(&ours));
     }
 }

@@ -1,0 +1,438 @@
+//! PLOC, "Parallel Locally-Ordered Clustering" (D. Meister and J. Bittner,
+//! "Parallel Locally-Ordered Clustering for Bounding Volume Hierarchy
+//! Construction", IEEE TVCG 24(3), 2018; the CPU variant of A. Pérard-Gayot,
+//! <https://madmann91.github.io/2021/05/05/ploc-revisited.html>), with every
+//! pass parallel. obvhs' `PlocBuilder` runs the same algorithm but merges and
+//! compacts the clusters of each pass in one serial loop (~60 % of its time on
+//! 10⁶ triangles, 2 threads); here that step is a chunked prefix scan.
+//!
+//! The output is the tree obvhs' `PlocBuilder::build` makes from the same boxes
+//! with identity indices, node for node (the test `matches_obvhs_ploc` checks
+//! it), so its reinsertion optimizer and our CWBVH conversion read it unchanged:
+//! `2n − 1` nodes, the root at 0, the two children of an inner node adjacent at
+//! `first_index` and `first_index + 1` after their parent (pairs allocated from
+//! the end of the array down, in merge order), leaves of one primitive whose
+//! `first_index` is the primitive's index, `primitive_indices` the identity.
+//!
+//! Determinism: every pass is a pure function of the previous pass's cluster
+//! list (each cluster's nearest neighbour, then output positions from exact
+//! integer prefix sums), and the Morton sort is rayon's deterministic pattern-
+//! defeating quicksort, so the tree is the same for any thread count.
+
+use std::mem;
+
+use bytemuck::{Pod, Zeroable, zeroed_vec};
+use glam::{DVec3, Vec3A};
+use obvhs::{
+    aabb::Aabb,
+    bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node},
+    ploc::{PlocSearchDistance, morton::morton_encode_u64_unorm},
+};
+use rayon::{
+    iter::{
+        IndexedParallelIterator, IntoParallelIterator, IntoParallelRefIterator, ParallelIterator,
+    },
+    slice::ParallelSliceMut,
+};
+
+/// Clusters per parallel task in the search and merge passes: large enough that
+/// the task overhead (~1 µs) is < 1 % of a chunk's work (~50 ns per cluster),
+/// small enough for work stealing to balance 2–16 threads on 10⁵–10⁷ clusters.
+/// (The result does not depend on it.)
+const CHUNK: usize = 1 << 14;
+
+/// A cluster of the current pass: the `Bvh2Node` it becomes, without the node's
+/// 16 bytes of padding and metadata (32 bytes instead of 48: the passes stream
+/// ~3 n clusters through memory twice each, and are bandwidth-bound).
+#[derive(Clone, Copy, Default, Pod, Zeroable)]
+#[repr(C)]
+struct Cluster {
+    min: [f32; 3],
+    prim_count: u32,
+    max: [f32; 3],
+    first_index: u32,
+}
+
+impl Cluster {
+    #[inline(always)]
+    fn aabb(&self) -> Aabb {
+        Aabb::new(Vec3A::from_array(self.min), Vec3A::from_array(self.max))
+    }
+
+    #[inline(always)]
+    fn new(aabb: &Aabb, prim_count: u32, first_index: u32) -> Self {
+        Cluster {
+            min: aabb.min.to_array(),
+            prim_count,
+            max: aabb.max.to_array(),
+            first_index,
+        }
+    }
+
+    #[inline(always)]
+    fn node(&self) -> Bvh2Node {
+        Bvh2Node::new(self.aabb(), self.prim_count, self.first_index)
+    }
+}
+
+/// A primitive's Morton code and index, laid out as obvhs' `Morton64` so that
+/// the same sort on the same input yields the same order (ties included).
+#[derive(Clone, Copy)]
+struct Morton {
+    code: u64,
+    index: u64,
+}
+
+/// The PLOC BVH2 of `aabbs` (primitive `i` has box `aabbs[i]`): distance-1
+/// search for the first `threshold` passes, then `distance`, as obvhs'
+/// `PlocBuilder::build(distance, aabbs, identity, SortPrecision::U64, threshold)`.
+pub(crate) fn build(aabbs: &[Aabb], distance: PlocSearchDistance, threshold: usize) -> Bvh2 {
+    match distance {
+        PlocSearchDistance::Minimum => build_with::<1>(aabbs, threshold),
+        PlocSearchDistance::VeryLow => build_with::<2>(aabbs, threshold),
+        PlocSearchDistance::Low => build_with::<6>(aabbs, threshold),
+        PlocSearchDistance::Medium => build_with::<14>(aabbs, threshold),
+        PlocSearchDistance::High => build_with::<24>(aabbs, threshold),
+        PlocSearchDistance::VeryHigh => build_with::<32>(aabbs, threshold),
+    }
+}
+
+fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
+    let n = aabbs.len();
+    let mut bvh = Bvh2::zeroed(n);
+    if n == 0 {
+        return bvh;
+    }
+    bvh.primitive_indices = (0..n as u32).into_par_iter().collect();
+
+    // Morton codes of the box centres in the unit cube of the scene's box
+    // (obvhs' mapping, in f64), sorted.
+    let total = aabbs
+        .par_iter()
+        .copied()
+        .reduce(Aabb::empty, |a, b| a.union(&b));
+    let scale = 1.0 / total.diagonal().as_dvec3();
+    let offset = -total.min.as_dvec3() * scale;
+    let mut mortons: Vec<Morton> = aabbs
+        .par_iter()
+        .enumerate()
+        .map(|(index, aabb)| {
+            let centre: DVec3 = aabb.center().as_dvec3() * scale + offset;
+            Morton {
+                code: morton_encode_u64_unorm(centre),
+                index: index as u64,
+            }
+        })
+        .collect();
+    mortons.par_sort_unstable_by_key(|m| m.code);
+
+    let mut current: Vec<Cluster> = mortons
+        .par_iter()
+        .map(|m| Cluster::new(&aabbs[m.index as usize], 1, m.index as u32))
+        .collect();
+    drop(mortons);
+    // Fresh zeroed pages (calloc), faulted in by the first merge's parallel writes.
+    let mut next: Vec<Cluster> = zeroed_vec(n);
+    let mut best = vec![0i8; n];
+
+    let mut count = n;
+    // The pairs of children are allocated from the end down: the next pair
+    // goes to `insert − 2`, `insert − 1`.
+    let mut insert = bvh.nodes.len();
+    let mut depth = 0;
+    while count > 1 {
+        let clusters = &current[..count];
+        if R == 1 || depth < threshold {
+            search::<1>(clusters, &mut best[..count]);
+        } else {
+            search::<R>(clusters, &mut best[..count]);
+        }
+        let mut merges = merge(
+            clusters,
+            &best[..count],
+            &mut next[..count],
+            &mut bvh.nodes[..insert],
+        );
+        if merges == 0 {
+            // No mutual pair: only possible with NaN costs (non-finite boxes),
+            // whose clusters pick no neighbour. Pair the clusters in order so
+            // that the build still terminates with every primitive in the tree.
+            for (i, b) in best[..count].iter_mut().enumerate() {
+                *b = if i % 2 == 0 && i + 1 < count { 1 } else { -1 };
+            }
+            merges = merge(
+                clusters,
+                &best[..count],
+                &mut next[..count],
+                &mut bvh.nodes[..insert],
+            );
+        }
+        insert -= 2 * merges;
+        count -= merges;
+        mem::swap(&mut current, &mut next);
+        depth += 1;
+    }
+    debug_assert_eq!(insert, 1);
+    bvh.nodes[0] = current[0].node();
+    bvh.max_depth = DEFAULT_MAX_STACK_DEPTH.max(depth + 1);
+    bvh.children_are_ordered_after_parents = true;
+    bvh
+}
+
+/// The half area of the union of clusters `lo < hi`, always computed in that
+/// order so that both clusters (and any chunking) see the same bits.
+#[inline(always)]
+fn cost(clusters: &[Cluster], lo: usize, hi: usize) -> f32 {
+    clusters[lo].aabb().union(&clusters[hi].aabb()).half_area()
+}
+
+/// Each cluster's nearest neighbour within `R` positions by the half area of
+/// their union (PLOC's "nearest neighbour search", Meister & Bittner §4.2), as
+/// an offset. Ties go to the later candidate in index order (obvhs' `<=`).
+///
+/// Within a chunk, the cost of `(j, i)` for `j < i` was computed when `j` looked
+/// forward; it is kept in an `R × R` ring (obvhs' `SearchCache`, after
+/// Pérard-Gayot), so each pair is evaluated once except across chunk starts.
+fn search<const R: usize>(clusters: &[Cluster], best: &mut [i8]) {
+    let count = clusters.len();
+    best.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(chunk, best)| {
+            let start = chunk * CHUNK;
+            // ring[j % R][i % R] = cost(j, i) for j < i ≤ j + R, j ≥ start.
+            let mut ring = [[0.0f32; R]; R];
+            for (local, best) in best.iter_mut().enumerate() {
+                let i = start + local;
+                let (mut best_j, mut best_cost) = (i, f32::INFINITY);
+                for j in i.saturating_sub(R)..i {
+                    let c = if j >= start {
+                        ring[j % R][i % R]
+                    } else {
+                        cost(clusters, j, i)
+                    };
+                    if c <= best_cost {
+                        (best_j, best_cost) = (j, c);
+                    }
+                }
+                for j in i + 1..(i + R + 1).min(count) {
+                    let c = cost(clusters, i, j);
+                    ring[i % R][j % R] = c;
+                    if c <= best_cost {
+                        (best_j, best_cost) = (j, c);
+                    }
+                }
+                *best = (best_j as isize - i as isize) as i8;
+            }
+        });
+}
+
+/// Whether cluster `i` is emitted into the next pass (kept, or as the parent of
+/// a mutual pair, emitted at the pair's later position as obvhs does), and
+/// whether it merges.
+#[inline(always)]
+fn fate(best: &[i8], i: usize) -> (bool, bool) {
+    let j = (i as isize + best[i] as isize) as usize;
+    // A cluster that found no neighbour (offset 0: NaN costs) is kept.
+    let mutual = j != i && (j as isize + best[j] as isize) as usize == i;
+    (!mutual || j < i, mutual && j < i)
+}
+
+/// Merges the mutual nearest neighbours (Meister & Bittner §4.3) and compacts
+/// the survivors into `next` in order; returns the number of merges. Chunked
+/// and parallel: each chunk counts its survivors and merges, an exclusive scan
+/// over the chunks gives each its output ranges, then each chunk writes its own
+/// disjoint slices of `next` and of `nodes` (its pairs, below the pairs of
+/// earlier chunks: the `k`-th merge of the pass takes slots `len − 2k − 2`,
+/// `len − 2k − 1`, the order of obvhs' serial loop).
+fn merge(clusters: &[Cluster], best: &[i8], next: &mut [Cluster], nodes: &mut [Bvh2Node]) -> usize {
+    let count = clusters.len();
+    let counts: Vec<(usize, usize)> = (0..count.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|chunk| {
+            let (mut survivors, mut merges) = (0, 0);
+            for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(count) {
+                let (emitted, merged) = fate(best, i);
+                survivors += emitted as usize;
+                merges += merged as usize;
+            }
+            (survivors, merges)
+        })
+        .collect();
+    let merges: usize = counts.iter().map(|c| c.1).sum();
+    let survivors: usize = counts.iter().map(|c| c.0).sum();
+
+    // Split the outputs into the chunks' disjoint ranges.
+    let mut next_rest = &mut next[..survivors];
+    let top = nodes.len();
+    let (_, mut pairs_rest) = nodes.split_at_mut(top - 2 * merges);
+    let mut tasks = Vec::with_capacity(counts.len());
+    let mut pair_end = top;
+    for (chunk, &(s, m)) in counts.iter().enumerate() {
+        let (out, rest) = mem::take(&mut next_rest).split_at_mut(s);
+        next_rest = rest;
+        let len = pairs_rest.len();
+        let (rest, pairs) = mem::take(&mut pairs_rest).split_at_mut(len - 2 * m);
+        pairs_rest = rest;
+        tasks.push((chunk, out, pairs, pair_end));
+        pair_end -= 2 * m;
+    }
+    tasks
+        .into_par_iter()
+        .for_each(|(chunk, out, pairs, pair_end)| {
+            let (mut o, mut p) = (0, pairs.len());
+            for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(count) {
+                let (emitted, merged) = fate(best, i);
+                if merged {
+                    let j = (i as isize + best[i] as isize) as usize;
+                    // As obvhs: the later cluster is the first child.
+                    let (left, right) = (clusters[i], clusters[j]);
+                    p -= 2;
+                    pairs[p] = left.node();
+                    pairs[p + 1] = right.node();
+                    let first = pair_end - pairs.len() + p;
+                    out[o] = Cluster::new(&left.aabb().union(&right.aabb()), 0, first as u32);
+                    o += 1;
+                } else if emitted {
+                    out[o] = clusters[i];
+                    o += 1;
+                }
+            }
+            debug_assert!(o == out.len() && p == 0);
+        });
+    merges
+}
+
+#[cfg(test)]
+pub(super) mod tests {
+    use obvhs::ploc::{PlocBuilder, SortPrecision};
+    use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
+
+    use super::*;
+    use crate::build::tests::mesh;
+
+    /// A node's bits, for exact comparison (`Bvh2Node` has no `PartialEq`).
+    pub(crate) fn bits(n: &Bvh2Node) -> [u32; 8] {
+        let (a, b) = (n.aabb().min, n.aabb().max);
+        [
+            a.x.to_bits(),
+            a.y.to_bits(),
+            a.z.to_bits(),
+            b.x.to_bits(),
+            b.y.to_bits(),
+            b.z.to_bits(),
+            n.prim_count,
+            n.first_index,
+        ]
+    }
+
+    fn boxes(n: usize, soup: usize) -> Vec<Aabb> {
+        mesh(n, soup).par_iter().map(|t| t.aabb()).collect()
+    }
+
+    /// The tree is obvhs' `PlocBuilder`'s, node for node (so its SAH is
+    /// obvhs' exactly: no tolerance needed, and a future change that orders
+    /// Morton ties differently must replace this by an SAH comparison), for each search
+    /// distance and threshold the presets use, on meshes that take several
+    /// chunks (180 k, 220 k boxes: the parallel paths of both builders) and on
+    /// the degenerate sizes 1–3.
+    #[test]
+    fn matches_obvhs_ploc() {
+        for aabbs in [
+            boxes(300, 0),
+            boxes(300, 40_000),
+            boxes(1, 1),
+            boxes(0, 1),
+            boxes(0, 3),
+        ] {
+            for (distance, threshold) in [
+                (PlocSearchDistance::Minimum, 0),
+                (PlocSearchDistance::Low, 2),
+                (PlocSearchDistance::Low, 5),
+                (PlocSearchDistance::Medium, 3),
+            ] {
+                let ours = build(&aabbs, distance, threshold);
+                let indices = (0..aabbs.len() as u32).collect();
+                let theirs = PlocBuilder::with_capacity(aabbs.len()).build(
+                    distance,
+                    &aabbs,
+                    indices,
+                    SortPrecision::U64,
+                    threshold,
+                );
+                let what = format!("{} boxes, {distance:?}, threshold {threshold}", aabbs.len());
+                assert_eq!(ours.nodes.len(), theirs.nodes.len(), "{what}");
+                for (k, (a, b)) in ours.nodes.iter().zip(&theirs.nodes).enumerate() {
+                    assert_eq!(bits(a), bits(b), "{what}: node {k}");
+                }
+                assert_eq!(ours.primitive_indices, theirs.primitive_indices, "{what}");
+                assert_eq!(ours.max_depth, theirs.max_depth, "{what}");
+                assert_eq!(
+                    ours.children_are_ordered_after_parents,
+                    theirs.children_are_ordered_after_parents
+                );
+            }
+        }
+        assert!(build(&[], PlocSearchDistance::Low, 5).nodes.is_empty());
+    }
+
+    /// A valid tree on its own terms (not by comparison): `2n − 1` nodes, each
+    /// reached exactly once from the root, children after their parent, every
+    /// primitive in exactly one leaf whose box is the primitive's, and each inner
+    /// box exactly the union of its children's (so it contains them).
+    #[test]
+    fn valid_tree() {
+        for (aabbs, distance, threshold) in [
+            (boxes(300, 40_000), PlocSearchDistance::Low, 5),
+            (boxes(40, 500), PlocSearchDistance::Medium, 3),
+            (boxes(0, 2), PlocSearchDistance::Minimum, 0),
+        ] {
+            let bvh = build(&aabbs, distance, threshold);
+            let n = aabbs.len();
+            assert_eq!(bvh.nodes.len(), 2 * n - 1);
+            assert!(bvh.primitive_indices.iter().copied().eq(0..n as u32));
+            let (mut node_seen, mut prim_seen) = (vec![false; bvh.nodes.len()], vec![false; n]);
+            let mut stack = vec![0usize];
+            while let Some(id) = stack.pop() {
+                assert!(
+                    !std::mem::replace(&mut node_seen[id], true),
+                    "node {id} twice"
+                );
+                let node = &bvh.nodes[id];
+                if node.is_leaf() {
+                    assert_eq!(node.prim_count, 1);
+                    let p = node.first_index as usize;
+                    assert!(
+                        !std::mem::replace(&mut prim_seen[p], true),
+                        "primitive {p} twice"
+                    );
+                    assert_eq!(bits(node)[..6], bits(&Bvh2Node::new(aabbs[p], 1, 0))[..6]);
+                    continue;
+                }
+                let l = node.first_index as usize;
+                assert!(l > id && l + 1 < bvh.nodes.len());
+                let union = bvh.nodes[l].aabb().union(bvh.nodes[l + 1].aabb());
+                assert_eq!(bits(node)[..6], bits(&Bvh2Node::new(union, 0, 0))[..6]);
+                stack.extend([l, l + 1]);
+            }
+            assert!(node_seen.iter().all(|&s| s), "unreachable nodes");
+            assert!(prim_seen.iter().all(|&s| s), "primitives missing");
+        }
+    }
+
+    /// Non-finite boxes (NaN costs: no cluster finds a neighbour) still give a
+    /// tree of every primitive instead of a build that never ends.
+    #[test]
+    fn nan_boxes_terminate() {
+        let nan = Aabb::new(Vec3A::splat(f32::NAN), Vec3A::splat(f32::NAN));
+        let bvh = build(&[nan; 5], PlocSearchDistance::Low, 0);
+        assert_eq!(bvh.nodes.len(), 9);
+        let mut leaves: Vec<u32> = bvh
+            .nodes
+            .iter()
+            .filter(|n| n.is_leaf())
+            .map(|n| n.first_index)
+            .collect();
+        leaves.sort_unstable();
+        assert_eq!(leaves, [0, 1, 2, 3, 4]);
+    }
+}
