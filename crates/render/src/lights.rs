@@ -109,6 +109,15 @@ pub struct AreaSample {
     pub pdf: f32,
 }
 
+/// A point [`LightSet::sample_area_point`] picked on an emissive triangle,
+/// before any shading point is known.
+#[derive(Clone, Copy, Debug)]
+pub struct AreaPoint {
+    /// Index into [`LightSet::area`].
+    pub light: usize,
+    pub point: Vec3A,
+}
+
 /// All lights of a scene, with the power distribution over emissive triangles.
 #[derive(Clone, Debug)]
 pub struct LightSet {
@@ -231,9 +240,19 @@ impl LightSet {
     /// branch is unpredictable), so the latter is used. The density
     /// is converted to solid angle by `d² / |cos θ_l|` (pbrt-v4 §12.3.2, eq. 12.7).
     ///
-    /// In `Vec3A` lanes: each lane computes what the `Vec3` formulas compute.
+    /// The point does not depend on `p`: this is [`Self::sample_area_point`]
+    /// followed by [`Self::area_sample_toward`], which a caller may run apart
+    /// (the point while the ray to `p` is still being traced).
     #[inline]
     pub fn sample_area(&self, p: Vec3A, u: Vec2) -> Option<AreaSample> {
+        self.area_sample_toward(&self.sample_area_point(u)?, p)
+    }
+
+    /// The emitter point [`Self::sample_area`] picks with the number `u`,
+    /// whatever the shading point (`None` without emissive triangles).
+    /// In `Vec3A` lanes: each lane computes what the `Vec3` formulas compute.
+    #[inline]
+    pub fn sample_area_point(&self, u: Vec2) -> Option<AreaPoint> {
         if self.emitters.is_empty() {
             return None;
         }
@@ -243,7 +262,18 @@ impl LightSet {
             return None;
         }
         let bary = sample_uniform_triangle(Vec2::new(ux, u.y));
-        let q = e.v0 + e.e1 * bary.y + e.e2 * bary.z;
+        Some(AreaPoint {
+            light: i,
+            point: e.v0 + e.e1 * bary.y + e.e2 * bary.z,
+        })
+    }
+
+    /// [`Self::sample_area`]'s sample of the emitter point `a` seen from `p`:
+    /// direction, distance, radiance towards `p` and the solid-angle density.
+    #[inline]
+    pub fn area_sample_toward(&self, a: &AreaPoint, p: Vec3A) -> Option<AreaSample> {
+        let e = self.emitters.get(a.light)?;
+        let q = a.point;
         let v = q - p;
         let d2 = v.length_squared();
         if !(d2 > 0.0) {
@@ -263,7 +293,7 @@ impl LightSet {
         };
         let pdf = e.pdf_area * d2 / abs_cos;
         pdf.is_finite().then_some(AreaSample {
-            light: i,
+            light: a.light,
             point: q,
             normal: e.normal,
             wi,

@@ -15,6 +15,13 @@
 //! continuation from the vertex at the end of segment `k` makes segment `k+1`
 //! and is taken only when `k + 1 ≤ max_depth`.
 //!
+//! Dimensions: after the camera's (the pixel position), each vertex draws, in
+//! this order, the emitter point (2D), the environment direction (2D), the
+//! lobe choice (1D), the BSDF direction (2D) and, from the fourth bounce on,
+//! Russian roulette's number (1D). The first two are drawn before the ray
+//! that finds the vertex is traced (they do not depend on it); a skipped
+//! dimension (`SkipSampler`) keeps every later one's value.
+//!
 //! Russian roulette after 3 bounces: continue with probability
 //! `q = min(max(β), 0.95)` and divide by it (Mitsuba 3's `path`; the 0.95 keeps
 //! some termination probability for throughputs near 1, e.g. a white furnace).
@@ -25,6 +32,7 @@ use glam::{Vec3, Vec3A};
 use super::shading::ShadingPoint;
 use super::{
     Counters, Depth, SHADOW_EPS, SampleResult, SceneContext, first_hit_aovs, power_heuristic,
+    unbounded_ray,
 };
 use crate::lights::{AreaSample, punctual_at};
 use crate::material::PhysicalBsdf;
@@ -56,6 +64,25 @@ pub(super) fn li<S: SkipSampler>(
     let has_area = ctx.lights.has_area();
     let env_black = ctx.environment.is_black();
     loop {
+        // The first random numbers of the vertex this ray finds (the emitter
+        // point, the environment direction; module docs, "Dimensions"), and
+        // the emitter point itself, which does not depend on the vertex: all
+        // computed while the ray is traced. Unused if the ray escapes or the
+        // path ends there. A dimension whose value would not be used is
+        // skipped: without emissive triangles `sample_area_point` returns
+        // `None` for any numbers, and a black environment samples nothing.
+        let area_point = if has_area {
+            ctx.lights.sample_area_point(sampler.next_2d())
+        } else {
+            sampler.skip_2d();
+            None
+        };
+        let u_env = if env_black {
+            sampler.skip_2d();
+            None
+        } else {
+            Some(sampler.next_2d())
+        };
         rays += 1;
         // Matched by reference: the hit stays where `intersect` wrote it.
         let found = ctx.scene.intersect(&ray);
@@ -128,26 +155,9 @@ pub(super) fn li<S: SkipSampler>(
             let li = ps.distance.map_or(ps.intensity, |d| ps.intensity / (d * d));
             l += beta * Vec3A::from(f) * Vec3A::from(li) * wi.z;
         }
-        // This vertex's random numbers, in its dimension order: the emitter
-        // point, the environment direction, the lobe choice, the BSDF
-        // direction (then, from the fourth bounce on, Russian roulette). A
-        // dimension whose value would not be used is skipped: without emissive
-        // triangles `sample_area` returns `None` for any numbers, a black
-        // environment samples nothing, and a single-lobe BSDF ignores the
-        // lobe choice (any value gives the same sample); the later dimensions
-        // keep their values.
-        let u_area = if has_area {
-            Some(sampler.next_2d())
-        } else {
-            sampler.skip_2d();
-            None
-        };
-        let u_env = if env_black {
-            sampler.skip_2d();
-            None
-        } else {
-            Some(sampler.next_2d())
-        };
+        // The vertex's other numbers: the lobe choice (skipped for a
+        // single-lobe BSDF, which ignores it: any value gives the same
+        // sample) and the BSDF direction.
         let uc = if bsdf.uses_lobe_choice() {
             sampler.next_1d()
         } else {
@@ -160,10 +170,10 @@ pub(super) fn li<S: SkipSampler>(
         // on) depend on nothing the shadow rays find, so both are computed
         // before either shadow ray: their division and square-root chains
         // overlap instead of waiting on each other and on the traversal.
-        let area_sample = u_area.and_then(|u| ctx.lights.sample_area(sp.p, u));
+        let area_sample = area_point.and_then(|a| ctx.lights.area_sample_toward(&a, sp.p));
         let continuation = bsdf.sample(wo, uc, u).map(|s| {
             let wi = sp.frame.to_world(s.wi);
-            (s, wi, Ray::new(Vec3A::from(origin), wi, 0.0, f32::INFINITY))
+            (s, wi, unbounded_ray(Vec3A::from(origin), wi))
         });
 
         // One emissive triangle, MIS against the BSDF.
