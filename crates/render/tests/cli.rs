@@ -571,7 +571,24 @@ fn rays_traces_a_ray_file_into_hits() {
         "hit inside the box: t = {}",
         t(0)
     );
-    assert_ne!(id(0), u32::MAX);
+    // The id is the triangle's number in the flattened glTF (the peers'
+    // order), as the brute-force oracle of the library finds it.
+    let scene =
+        bvh_scene::Scene::load(&cornell, &bvh_scene::LoadOptions::default()).expect("scene");
+    let ray = bvh_scene::Ray::new(
+        glam::Vec3A::new(centre[0], centre[1], centre[2]),
+        glam::Vec3A::X,
+        0.0,
+        f32::INFINITY,
+    );
+    let oracle = scene
+        .intersect_brute_force(&ray)
+        .expect("the box is closed");
+    assert_eq!(
+        id(0),
+        scene.source_triangle(oracle.primitive),
+        "source numbering"
+    );
     assert_eq!((t(1), id(1)), (f32::INFINITY, u32::MAX), "miss encoding");
 
     // A truncated ray file is a runtime error.
