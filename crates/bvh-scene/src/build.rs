@@ -1,10 +1,11 @@
-//! BVH construction: obvhs' PLOC builder (with its spatial pre-splits when the
-//! preset asks for them) and reinsertion optimizer, then the CWBVH or collapsed
-//! BVH2 layout. The builders are the ones of obvhs' `build_cwbvh_from_tris` /
-//! `build_bvh2_from_tris`, minus their debug-build validation passes (which cost
-//! more than the build itself on 10⁶ triangles), with padded primitive boxes, and
-//! with our own BVH2 → CWBVH conversion ([`convert`]: same output as obvhs',
-//! less memory, parallel).
+//! BVH construction: PLOC (our [`ploc`], every pass parallel, the same tree as
+//! obvhs' `PlocBuilder`; obvhs' own builder for the presets with spatial
+//! pre-splits or 128-bit Morton codes) and obvhs' reinsertion optimizer, then
+//! the CWBVH or collapsed BVH2 layout. The builders are the ones of obvhs'
+//! `build_cwbvh_from_tris` / `build_bvh2_from_tris`, minus their debug-build
+//! validation passes (which cost more than the build itself on 10⁶ triangles),
+//! with padded primitive boxes, and with our own BVH2 → CWBVH conversion
+//! ([`convert`]: same output as obvhs', less memory, parallel).
 //!
 //! # Where the time goes (issue 5: "build no slower than Embree")
 //!

@@ -22,7 +22,7 @@
 use std::mem;
 
 use bytemuck::{Pod, Zeroable, zeroed_vec};
-use glam::{DVec3, Vec3A};
+use glam::{DVec3, Vec3A, Vec4};
 use obvhs::{
     aabb::Aabb,
     bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node},
@@ -41,37 +41,38 @@ use rayon::{
 /// (The result does not depend on it.)
 const CHUNK: usize = 1 << 14;
 
-/// A cluster of the current pass: the `Bvh2Node` it becomes, without the node's
-/// 16 bytes of padding and metadata (32 bytes instead of 48: the passes stream
-/// ~3 n clusters through memory twice each, and are bandwidth-bound).
+/// A cluster of the current pass: the `Bvh2Node` it becomes in 32 bytes instead
+/// of 48 (the passes stream ~3 n clusters through memory twice each), its box
+/// in the x, y, z lanes and its primitive count and first index in the w lanes'
+/// bits, so that the box reads as a `Vec3A` for free (a 3-float layout cost
+/// the search ~25 % more instructions to assemble the vectors).
 #[derive(Clone, Copy, Default, Pod, Zeroable)]
 #[repr(C)]
 struct Cluster {
-    min: [f32; 3],
-    prim_count: u32,
-    max: [f32; 3],
-    first_index: u32,
+    min: Vec4,
+    max: Vec4,
 }
 
 impl Cluster {
     #[inline(always)]
     fn aabb(&self) -> Aabb {
-        Aabb::new(Vec3A::from_array(self.min), Vec3A::from_array(self.max))
+        Aabb::new(Vec3A::from_vec4(self.min), Vec3A::from_vec4(self.max))
     }
 
     #[inline(always)]
     fn new(aabb: &Aabb, prim_count: u32, first_index: u32) -> Self {
         Cluster {
-            min: aabb.min.to_array(),
-            prim_count,
-            max: aabb.max.to_array(),
-            first_index,
+            min: aabb.min.extend(f32::from_bits(prim_count)),
+            max: aabb.max.extend(f32::from_bits(first_index)),
         }
     }
 
+    /// The node, its box rebuilt lane by lane (no payload bits in its w lanes).
     #[inline(always)]
     fn node(&self) -> Bvh2Node {
-        Bvh2Node::new(self.aabb(), self.prim_count, self.first_index)
+        let (a, b) = (self.min, self.max);
+        let aabb = Aabb::new(Vec3A::new(a.x, a.y, a.z), Vec3A::new(b.x, b.y, b.z));
+        Bvh2Node::new(aabb, a.w.to_bits(), b.w.to_bits())
     }
 }
 
@@ -143,7 +144,7 @@ fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
     while count > 1 {
         let clusters = &current[..count];
         if R == 1 || depth < threshold {
-            search::<1>(clusters, &mut best[..count]);
+            search_1(clusters, &mut best[..count]);
         } else {
             search::<R>(clusters, &mut best[..count]);
         }
@@ -222,6 +223,39 @@ fn search<const R: usize>(clusters: &[Cluster], best: &mut [i8]) {
                     }
                 }
                 *best = (best_j as isize - i as isize) as i8;
+            }
+        });
+}
+
+/// [`search`] for `R = 1`, each pair's cost computed once and carried to the
+/// next cluster (as obvhs' distance-1 path): the first passes, which see most
+/// of the clusters, spend ~4× fewer instructions per cluster. Same result, NaN
+/// costs included: the same comparisons in the same order.
+fn search_1(clusters: &[Cluster], best: &mut [i8]) {
+    let count = clusters.len();
+    best.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(chunk, best)| {
+            let start = chunk * CHUNK;
+            let mut back = if start > 0 {
+                cost(clusters, start - 1, start)
+            } else {
+                f32::NAN
+            };
+            for (local, best) in best.iter_mut().enumerate() {
+                let i = start + local;
+                let (mut offset, mut best_cost) = (0i8, f32::INFINITY);
+                if i > 0 && back <= best_cost {
+                    (offset, best_cost) = (-1, back);
+                }
+                if i + 1 < count {
+                    let front = cost(clusters, i, i + 1);
+                    if front <= best_cost {
+                        offset = 1;
+                    }
+                    back = front;
+                }
+                *best = offset;
             }
         });
 }
