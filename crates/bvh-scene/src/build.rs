@@ -45,6 +45,40 @@
 //! BVH2 node (the 28 slot combinations of the dynamic program); obvhs' PLOC and
 //! reinsertion are 60 % of the time.
 //!
+//! 2026-12-15: our own PLOC ([`ploc`]) replaces obvhs' for every preset without
+//! pre-splits. Same tree, node for node (tested), so the same SAH, the same
+//! hits (`render rays` hit files byte-identical) and the same traversal; what
+//! changes is that every pass is parallel (obvhs merges and compacts serially)
+//! and that it moves 32-byte clusters instead of 48-byte nodes. On the sphere
+//! the medium preset runs 99 passes over Σ 3.08 M clusters (the first five,
+//! at distance 1, over 2.5 M of them). Measured with the machine at load 5
+//! (other sessions compiling, so the second core mostly busy; ms, best of 8,
+//! the 1.05 M-triangle grid of the tests, PLOC only):
+//!
+//! | PLOC | 1 thread | 2 threads | instructions (callgrind, 320 k boxes) |
+//! |---|---|---|---|
+//! | obvhs `PlocBuilder` | 281–312 | 295–307 | 236 M |
+//! | ours | 185–252 | 222–258 | 268 M (307 M before the carried distance-1 cost and the `Vec4` clusters) |
+//!
+//! (More instructions but less time: the serial merge loop's stores and page
+//! faults are what obvhs waits on.) `render info` on the sphere, alternating
+//! the two builders, best of 5 at load 5: 0.836 s against 0.888 s with obvhs'
+//! PLOC. `tools/peers/build_presets.py --presets medium --meshes sphere-1m,bunny
+//! --repeat 3 --embree` (best of 3, Embree read right before ours): at load
+//! 5.0 sphere-1m 0.843 s against Embree's 0.607 s (1.39×), bunny 0.035 s
+//! against 0.038 s; at load 4.0 (first version of [`ploc`]) 0.353 s against
+//! 0.185 s (1.9×). All `check`s ok; rays/s within the noise of the rows above
+//! (the trees are the same). The target is still missed on the sphere: not
+//! re-measured on a quiet machine; besides PLOC, obvhs' reinsertion (75–93 ms
+//! quiet, above), the conversion and `bvh.rs`' layout are left as they were.
+//! Tried and dropped: an LSD radix sort of the Morton codes (8-bit
+//! digits, stable) took 67 ms against 44 ms for rayon's sort (1 thread);
+//! transparent huge pages for the 96 MB node array (glibc's
+//! `glibc.malloc.hugetlb=1`) made the merge passes 4× slower here (the faults
+//! of 2 MiB pages on this loaded machine). Reinsertion at batch ratio 0.03
+//! instead of 0.05 (best of 3): 87 → 69 ms on the sphere for N + 0.3 T +0.37 %
+//! (bunny +0.02 %): not equal quality, so Medium keeps 0.05.
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
