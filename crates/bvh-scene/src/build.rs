@@ -63,10 +63,12 @@
 //! (More instructions but less time: the serial merge loop's stores and page
 //! faults are what obvhs waits on.) `render info` on the sphere, alternating
 //! the two builders, best of 5 at load 5: 0.836 s against 0.888 s with obvhs'
-//! PLOC. `tools/peers/build_presets.py --presets medium --meshes sphere-1m,bunny
+//! PLOC; at load 2.7, 0.487–0.586 s against 0.633–0.735 s (4 pairs).
+//! `tools/peers/build_presets.py --presets medium --meshes sphere-1m,bunny
 //! --repeat 3 --embree` (best of 3, Embree read right before ours): at load
 //! 5.0 sphere-1m 0.843 s against Embree's 0.607 s (1.39×), bunny 0.035 s
-//! against 0.038 s; at load 4.0 (first version of [`ploc`]) 0.353 s against
+//! against 0.038 s; at load 3.0 0.510 s against 0.396 s (1.29×), bunny 0.026 s
+//! against 0.025 s; at load 4.0 (first version of [`ploc`]) 0.353 s against
 //! 0.185 s (1.9×). All `check`s ok; rays/s within the noise of the rows above
 //! (the trees are the same). The target is still missed on the sphere: not
 //! re-measured on a quiet machine; besides PLOC, obvhs' reinsertion (75–93 ms
