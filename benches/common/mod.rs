@@ -174,18 +174,18 @@ pub fn bounce_rays(scene: &Scene, primary: &[Ray], seed: u64) -> Vec<Ray> {
         .iter()
         .filter_map(|r| {
             let hit = scene.intersect(r)?;
-            let n = if hit.front_face {
+            let n = Vec3::from(if hit.front_face {
                 hit.geometric_normal
             } else {
                 -hit.geometric_normal
-            };
+            });
             // Cosine-weighted hemisphere (Malley's method): a uniform disk point lifted.
             let (u1, u2) = (rng.next_f32(), rng.next_f32());
             let (rad, phi) = (u1.sqrt(), std::f32::consts::TAU * u2);
             let local = Vec3::new(rad * phi.cos(), rad * phi.sin(), (1.0 - u1).max(0.0).sqrt());
             let (t, b) = n.any_orthonormal_pair();
             let d = (local.x * t + local.y * b + local.z * n).normalize();
-            Some(ray(bvh_scene::offset_ray_origin(hit.point, n), d))
+            Some(ray(bvh_scene::offset_ray_origin(hit.point.into(), n), d))
         })
         .collect()
 }

@@ -519,10 +519,10 @@ impl Scene {
         };
         Hit {
             t: t / self.scale,
-            point: point.into(),
-            geometric_normal: ng.into(),
+            point,
+            geometric_normal: ng,
             front_face: ray.direction.dot(ng) < 0.0,
-            shading_normal: ns.into(),
+            shading_normal: ns,
             uv,
             barycentrics: b,
             material: rec.material,

@@ -1,7 +1,7 @@
 //! Plain data of a loaded scene: what `render` reads. The mapping of these
 //! materials to BRDFs belongs to `render`, not here.
 
-use glam::{Mat4, Vec2, Vec3, Vec4};
+use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 
 /// Which obvhs builder preset builds the BVH.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -36,20 +36,27 @@ pub struct LoadOptions {
 }
 
 /// A closest hit: everything shading needs, in world space.
+///
+/// The vectors are `Vec3A` (16 bytes, aligned): the query writes each with
+/// one 16-byte store and shading reads it with one 16-byte load, which the
+/// CPU forwards from the store. As `Vec3` (written as 8 + 4 bytes, read as
+/// 16) every read waited for the stores to reach the cache: a
+/// store-forwarding stall per vector and hit, ≈ 4 % of the path tracer's
+/// time on the Cornell box (helper-17's profile).
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
-    /// Ray parameter of the hit (distance when the direction is unit length).
-    pub t: f32,
     /// World-space hit point.
-    pub point: Vec3,
+    pub point: Vec3A,
     /// Unit geometric normal, oriented by the triangle's (world-space) winding:
     /// counter-clockwise front faces, as glTF says.
-    pub geometric_normal: Vec3,
-    /// `true` when the ray arrived on the front face (`dot(dir, geometric_normal) < 0`).
-    pub front_face: bool,
+    pub geometric_normal: Vec3A,
     /// Unit interpolated shading normal (the geometric one for flat shading),
     /// on the same side as `geometric_normal`. Not flipped towards the ray.
-    pub shading_normal: Vec3,
+    pub shading_normal: Vec3A,
+    /// Ray parameter of the hit (distance when the direction is unit length).
+    pub t: f32,
+    /// `true` when the ray arrived on the front face (`dot(dir, geometric_normal) < 0`).
+    pub front_face: bool,
     /// `TEXCOORD_0` at the hit (zero when absent).
     pub uv: Vec2,
     /// Barycentrics `(b1, b2)` of vertices 1 and 2; `b0 = 1 − b1 − b2`.

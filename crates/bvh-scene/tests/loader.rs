@@ -125,8 +125,8 @@ fn instancing_negative_scale_and_formats() {
             let h = s.intersect(&down(Vec3::new(x, 0.5, 1.0))).expect("hit");
             assert!((h.t - 1.0).abs() < 1e-6);
             assert!(h.front_face, "{name} x={x}");
-            assert!(h.geometric_normal.abs_diff_eq(Vec3::Z, 1e-6));
-            assert!(h.shading_normal.abs_diff_eq(Vec3::Z, 1e-6));
+            assert!(Vec3::from(h.geometric_normal).abs_diff_eq(Vec3::Z, 1e-6));
+            assert!(Vec3::from(h.shading_normal).abs_diff_eq(Vec3::Z, 1e-6));
         }
     }
 }
@@ -362,19 +362,20 @@ fn no_self_shadowing_far_from_origin() {
             continue;
         };
         hits += 1;
-        let n = if h.front_face {
+        let n = Vec3::from(if h.front_face {
             h.geometric_normal
         } else {
             -h.geometric_normal
-        };
+        });
+        let point = Vec3::from(h.point);
         let mut d = rng.direction();
         if d.dot(n) < 0.0 {
             d = -d;
         }
-        if s.occluded(h.point, d, 1e3) {
+        if s.occluded(point, d, 1e3) {
             self_hits_raw += 1;
         }
-        if s.occluded(offset_ray_origin(h.point, n), d, 1e3) {
+        if s.occluded(offset_ray_origin(point, n), d, 1e3) {
             self_hits_offset += 1;
         }
     }

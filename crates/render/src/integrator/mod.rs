@@ -56,7 +56,7 @@ pub(crate) fn first_hit_aovs(radiance: Vec3, hit: &Hit, albedo: Vec3) -> SampleR
         radiance,
         alpha: 1.0,
         albedo,
-        normal: hit.shading_normal,
+        normal: hit.shading_normal.into(),
         depth: Some(hit.t),
     }
 }

@@ -111,9 +111,10 @@ pub(super) fn li<S: SkipSampler>(
             let le = Vec3A::from(ctx.scene.emission(hit));
             if le.max_element() > 0.0 {
                 let w = match (prev, ctx.lights.area_index(hit.primitive)) {
-                    (Some((p_prev, bsdf_pdf)), Some(light)) => {
-                        power_heuristic(bsdf_pdf, ctx.lights.area_pdf(light, p_prev, hit.point))
-                    }
+                    (Some((p_prev, bsdf_pdf)), Some(light)) => power_heuristic(
+                        bsdf_pdf,
+                        ctx.lights.area_pdf(light, p_prev, hit.point.into()),
+                    ),
                     _ => 1.0,
                 };
                 l += beta * le * w;
