@@ -43,7 +43,8 @@
 //! the notes of issue 2.
 //!
 //! # BVH
-//! obvhs PLOC + reinsertion, preset [`LoadOptions::preset`], layout
+//! PLOC (our own, `build/ploc.rs`: every pass parallel, obvhs' tree node for
+//! node) + obvhs' reinsertion, preset [`LoadOptions::preset`], layout
 //! [`BvhLayout`] (CWBVH by default; BVH2 selectable with
 //! [`Scene::load_with_layout`]). Triangles and shading records are reordered
 //! once by `primitive_indices`; [`Scene::source_triangle`] maps back to the
@@ -63,8 +64,11 @@
 //! vector width and chosen by one branch ([`Scene::intersect`],
 //! [`Scene::intersect_primitive`], [`Scene::occluded`], which stops at the first
 //! blocker). Pushed children are prefetched; single-triangle leaves take one
-//! cache line, packets three, and the hit's triangle is read back from the leaf
-//! just tested. Measured with callgrind, instructions per ray of the peers'
+//! cache line, packets three, and the hit's barycentrics come from the packet
+//! test that found it (its lane values: no second test of the triangle;
+//! Cornell path tracer −4.2 % instructions). [`Hit`]'s vectors are `Vec3A`, so
+//! shading's 16-byte loads are forwarded from the query's 16-byte stores
+//! (as `Vec3` they stalled, ≈ 4 % of the path tracer's time). Measured with callgrind, instructions per ray of the peers'
 //! bunny random set (262,144 rays): 1,549 with obvhs' `traverse!` and our node
 //! test (`Scene::intersect`, shading data included) → 689 with this traversal,
 //! same query → 628 with `Scene::intersect_primitive` (no shading data, what
