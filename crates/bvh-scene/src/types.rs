@@ -61,7 +61,7 @@ pub struct Hit {
     pub uv: Vec2,
     /// Barycentrics `(b1, b2)` of vertices 1 and 2; `b0 = 1 − b1 − b2`.
     pub barycentrics: Vec2,
-    /// Index into [`Scene::materials`].
+    /// Index into [`Scene::materials`](crate::Scene::materials).
     pub material: u32,
     /// Index of the triangle in the scene's (BVH-ordered) triangle list.
     pub primitive: u32,
@@ -128,7 +128,7 @@ pub struct SceneLecture {
     pub env_radiance: Option<Vec3>,
 }
 
-/// Index into [`Scene::textures`] plus the texture-coordinate transform of
+/// Index into [`Scene::textures`](crate::Scene::textures) plus the texture-coordinate transform of
 /// `KHR_texture_transform` (identity when absent) and the set index.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TextureRef {
