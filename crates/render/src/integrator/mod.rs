@@ -186,7 +186,8 @@ mod tests {
 
     /// `unbounded_ray` equals `Ray::new(o, d, 0, ∞)` bit for bit, for
     /// components around obvhs' `|x| ≤ ε` threshold, signed zeros, subnormals,
-    /// infinities, NaN and ordinary unit directions.
+    /// `f32::MAX` and ordinary unit directions (infinite and NaN components are
+    /// skipped: `Ray::new` rejects them in debug builds).
     #[test]
     fn unbounded_ray_equals_obvhs_ray_new() {
         let eps = f32::EPSILON;
@@ -218,6 +219,11 @@ mod tests {
                     Vec3A::new(0.25, x, y),
                     Vec3A::new(y, -0.5, x),
                 ] {
+                    // obvhs' `Ray::new` debug-asserts a finite direction (the
+                    // path tracer only makes finite ones): compare those.
+                    if !d.is_finite() {
+                        continue;
+                    }
                     let (a, b) = (unbounded_ray(o, d), Ray::new(o, d, 0.0, f32::INFINITY));
                     let bits = |r: &Ray| {
                         (
