@@ -42,7 +42,7 @@ pub struct LoadOptions {
 /// CPU forwards from the store. As `Vec3` (written as 8 + 4 bytes, read as
 /// 16) every read waited for the stores to reach the cache: a
 /// store-forwarding stall per vector and hit, ≈ 4 % of the path tracer's
-/// time on the Cornell box (helper-17's profile).
+/// time on the Cornell box (perf profile of `li`).
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
     /// World-space hit point.
