@@ -136,12 +136,14 @@ mod types;
 pub use bvh::BvhLayout;
 pub use error::SceneError;
 pub use load::SUPPORTED_REQUIRED_EXTENSIONS;
-pub use scene::{DEFAULT_CAMERA_YFOV, Scene, default_camera, default_light, offset_ray_origin};
+pub use scene::{
+    DEFAULT_CAMERA_YFOV, PACKET_LANES, Scene, default_camera, default_light, offset_ray_origin,
+};
 pub use texture::srgb_to_linear;
 pub use types::{
     AlphaMode, AreaLight, BuildPreset, Camera, CameraSelector, Hit, LectureParams, Light,
-    LoadOptions, LobeForm, Material, PrimitiveHit, Projection, SceneLecture, SceneStats, Texture,
-    TextureRef, WrapMode,
+    LoadOptions, LobeForm, Material, PrimitiveHit, Projection, SceneLecture, SceneStats, ShadowRay,
+    Texture, TextureRef, WrapMode,
 };
 
 /// The ray type of the BVH (origin, direction, inverse direction, `tmin`, `tmax`).

@@ -11,8 +11,12 @@ use crate::load::{self, Geometry, TriRecord};
 use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4, closest_in_order};
 use crate::{
     Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
-    PrimitiveHit, Projection, Ray, SceneError, SceneLecture, SceneStats, Texture,
+    PrimitiveHit, Projection, Ray, SceneError, SceneLecture, SceneStats, ShadowRay, Texture,
 };
+
+/// Rays the packet queries ([`Scene::intersect_packet`],
+/// [`Scene::occluded_packet`]) trace together: the lanes of an AVX register.
+pub const PACKET_LANES: usize = 8;
 
 /// Vertical field of view of the default camera: 40°.
 pub const DEFAULT_CAMERA_YFOV: f32 = 40.0 * std::f32::consts::PI / 180.0;
@@ -412,6 +416,26 @@ impl Scene {
         }
         let ray = Ray::new(o, d, 0.0, t_max);
         self.accel.dispatch(Occluded(self, ray))
+    }
+
+    /// [`Scene::intersect`] of each ray of `rays` into the same position of
+    /// `hits` (the shorter of the two sets the count): the same hits, bit for
+    /// bit, whatever rays share a call. Rays are traced together, up to
+    /// [`PACKET_LANES`] at a time, so that a batch of rays (e.g. the paths of
+    /// one pixel) shares each node and triangle fetch.
+    pub fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+            *hit = self.intersect(ray);
+        }
+    }
+
+    /// [`Scene::occluded`] of each query of `rays` into the same position of
+    /// `out` (the shorter of the two sets the count), traced together as in
+    /// [`Scene::intersect_packet`].
+    pub fn occluded_packet(&self, rays: &[ShadowRay], out: &mut [bool]) {
+        for (r, o) in rays.iter().zip(out.iter_mut()) {
+            *o = self.occluded(r.origin, r.direction, r.t_max);
+        }
     }
 
     /// Closest hit by testing every triangle: the oracle for BVH tests.

@@ -79,6 +79,16 @@ pub struct PrimitiveHit {
     pub primitive: u32,
 }
 
+/// A shadow-ray query for [`crate::Scene::occluded_packet`]: the segment from
+/// `origin` (already offset with [`crate::offset_ray_origin`]) along unit
+/// `direction` over `[0, t_max)`, as [`crate::Scene::occluded`] takes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowRay {
+    pub origin: Vec3,
+    pub direction: Vec3,
+    pub t_max: f32,
+}
+
 /// glTF `alphaMode`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum AlphaMode {
