@@ -16,6 +16,12 @@ use rayon::iter::{
     IndexedParallelIterator, IntoParallelRefIterator, ParallelExtend, ParallelIterator,
 };
 
+#[cfg(target_arch = "x86_64")]
+mod packet;
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) use packet::{PacketHit, PacketJob};
+
 use crate::{
     BuildPreset, build,
     triangle::{BaryTerms, Single, SoaTriangle, Tri4},
@@ -272,8 +278,33 @@ impl NodeTest for Avx {
 #[inline]
 unsafe fn avx_node_test(node: &WideNode, ray: &AvxRay, tmax: f32) -> (u32, [f32; 8]) {
     use std::arch::x86_64::*;
+    // SAFETY: AVX is available (the caller's contract); the store writes a
+    // local array.
+    unsafe {
+        let (hit, t0) = avx_node_lanes(node, ray, tmax);
+        let mask = _mm256_movemask_ps(hit) as u32;
+        let mut near = [0.0f32; 8];
+        _mm256_storeu_ps(near.as_mut_ptr(), t0);
+        (mask, near)
+    }
+}
+
+/// [`avx_node_test`] in registers: the all-ones lanes of the children hit,
+/// and every child's entry distance.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub(crate) unsafe fn avx_node_lanes(
+    node: &WideNode,
+    ray: &AvxRay,
+    tmax: f32,
+) -> (std::arch::x86_64::__m256, std::arch::x86_64::__m256) {
+    use std::arch::x86_64::*;
     // SAFETY: AVX is available (the caller's contract); the loads read the
-    // 32-byte-aligned rows of `node.planes` and the store a local array.
+    // 32-byte-aligned rows of `node.planes`.
     unsafe {
         let [nx, ny, nz] = ray.near;
         let p = &node.planes;
@@ -290,10 +321,7 @@ unsafe fn avx_node_test(node: &WideNode, ray: &AvxRay, tmax: f32) -> (u32, [f32;
             _mm256_min_ps(tx1, ty1),
             _mm256_min_ps(tz1, _mm256_set1_ps(tmax)),
         );
-        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
-        let mut near = [0.0f32; 8];
-        _mm256_storeu_ps(near.as_mut_ptr(), t0);
-        (mask, near)
+        (_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1), t0)
     }
 }
 
@@ -672,8 +700,12 @@ impl WideBvh {
                 } else {
                     f.packet(tmax, &self.leaves.packets[i])
                 };
+                // The closest hit is the least (t, slot): among equal
+                // distances the lowest slot, whatever order the leaves are
+                // visited in (as the brute-force oracle and the packet
+                // traversal find it).
                 if let Some((slot, t, terms)) = hit
-                    && t < tmax
+                    && (t < tmax || (t == tmax && best.is_some_and(|b| slot < b.0)))
                 {
                     tmax = t;
                     best = Some((slot, t, terms));
@@ -760,6 +792,15 @@ impl Accel {
             }
         };
         (accel, indices, slots, start.elapsed())
+    }
+
+    /// The wide BVH when it traces packets ([`packet`]: the CPU has AVX).
+    #[cfg(target_arch = "x86_64")]
+    pub(crate) fn packet_bvh(&self) -> Option<&WideBvh> {
+        match self {
+            Accel::Wide(b) if b.has_packets() => Some(b),
+            _ => None,
+        }
     }
 
     pub(crate) fn node_count(&self) -> usize {

@@ -7,6 +7,8 @@ use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 use obvhs::triangle::Triangle;
 
 use crate::bvh::{Accel, BvhLayout, Job, NodeTest, Primitives};
+#[cfg(target_arch = "x86_64")]
+use crate::bvh::{PacketHit, PacketJob, WideBvh};
 use crate::load::{self, Geometry, TriRecord};
 use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4, closest_in_order};
 use crate::{
@@ -420,10 +422,23 @@ impl Scene {
 
     /// [`Scene::intersect`] of each ray of `rays` into the same position of
     /// `hits` (the shorter of the two sets the count): the same hits, bit for
-    /// bit, whatever rays share a call. Rays are traced together, up to
-    /// [`PACKET_LANES`] at a time, so that a batch of rays (e.g. the paths of
-    /// one pixel) shares each node and triangle fetch.
+    /// bit, whatever rays share a call. The rays are traced together, up to
+    /// [`PACKET_LANES`] at a time (one walk of the tree, each leaf triangle
+    /// tested against all of them in SIMD lanes), so that a batch of rays
+    /// (e.g. the paths of one pixel) shares each node and triangle fetch; on
+    /// CPUs without AVX, and in scenes with alpha-masked materials, ray by ray.
     pub fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        let n = rays.len().min(hits.len());
+        let (rays, hits) = (&rays[..n], &mut hits[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if !self.any_masked
+            && let Some(bvh) = self.accel.packet_bvh()
+        {
+            for (rays, hits) in rays.chunks(PACKET_LANES).zip(hits.chunks_mut(PACKET_LANES)) {
+                bvh.run_packet(IntersectPacket(self, rays, hits));
+            }
+            return;
+        }
         for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
             *hit = self.intersect(ray);
         }
@@ -433,6 +448,17 @@ impl Scene {
     /// `out` (the shorter of the two sets the count), traced together as in
     /// [`Scene::intersect_packet`].
     pub fn occluded_packet(&self, rays: &[ShadowRay], out: &mut [bool]) {
+        let n = rays.len().min(out.len());
+        let (rays, out) = (&rays[..n], &mut out[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if !self.any_masked
+            && let Some(bvh) = self.accel.packet_bvh()
+        {
+            for (rays, out) in rays.chunks(PACKET_LANES).zip(out.chunks_mut(PACKET_LANES)) {
+                bvh.run_packet(OccludedPacket(self, rays, out));
+            }
+            return;
+        }
         for (r, o) in rays.iter().zip(out.iter_mut()) {
             *o = self.occluded(r.origin, r.direction, r.t_max);
         }
@@ -859,6 +885,79 @@ impl Job for Occluded<'_> {
         let r = scene.to_bvh(&ray);
         let sheared = ShearedRay::new(&r);
         accel.any::<T, _>(&r, &mut Tester::new(scene, &sheared))
+    }
+}
+
+/// [`Scene::intersect_packet`] of at most [`PACKET_LANES`] rays.
+#[cfg(target_arch = "x86_64")]
+struct IntersectPacket<'a>(&'a Scene, &'a [Ray], &'a mut [Option<Hit>]);
+
+#[cfg(target_arch = "x86_64")]
+impl PacketJob for IntersectPacket<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self, bvh: &WideBvh) {
+        let IntersectPacket(scene, rays, hits) = self;
+        let n = rays.len().min(hits.len()).min(PACKET_LANES);
+        if n == 0 {
+            return;
+        }
+        // Lanes past n repeat ray 0 (not traced).
+        let r: [Ray; PACKET_LANES] =
+            std::array::from_fn(|l| scene.to_bvh(&rays[if l < n { l } else { 0 }]));
+        let sheared: [ShearedRay; PACKET_LANES] = std::array::from_fn(|l| ShearedRay::new(&r[l]));
+        let mut found = [None; PACKET_LANES];
+        // SAFETY: `PacketJob::run` runs inside `run_packet`'s AVX function.
+        unsafe { bvh.closest_packet(&r[..n], &sheared[..n], &mut found[..n]) };
+        for ((hit, f), r) in hits[..n].iter_mut().zip(&found).zip(&r) {
+            *hit = f.map(|f: PacketHit| scene.make_hit(r, f.bary, f.slot, f.t));
+        }
+    }
+}
+
+/// [`Scene::occluded_packet`] of at most [`PACKET_LANES`] queries.
+#[cfg(target_arch = "x86_64")]
+struct OccludedPacket<'a>(&'a Scene, &'a [ShadowRay], &'a mut [bool]);
+
+#[cfg(target_arch = "x86_64")]
+impl PacketJob for OccludedPacket<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self, bvh: &WideBvh) {
+        let OccludedPacket(scene, queries, out) = self;
+        // The queries `occluded` would trace, packed; the others are `false`.
+        let mut rays = [Ray::new(Vec3A::ZERO, Vec3A::X, 0.0, 1.0); PACKET_LANES];
+        let mut from = [0usize; PACKET_LANES];
+        let mut n = 0;
+        for (i, (q, o)) in queries
+            .iter()
+            .zip(out.iter_mut())
+            .enumerate()
+            .take(PACKET_LANES)
+        {
+            *o = false;
+            let (origin, d) = (vec3a(q.origin), vec3a(q.direction));
+            // As `Scene::occluded`: `!(t > 0)` also rejects a NaN t_max.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(q.t_max > 0.0) || !both_finite(origin, d) {
+                continue;
+            }
+            rays[n] = scene.to_bvh(&Ray::new(origin, d, 0.0, q.t_max));
+            from[n] = i;
+            n += 1;
+        }
+        if n == 0 {
+            return;
+        }
+        let sheared: [ShearedRay; PACKET_LANES] =
+            std::array::from_fn(|l| ShearedRay::new(&rays[if l < n { l } else { 0 }]));
+        // SAFETY: `PacketJob::run` runs inside `run_packet`'s AVX function.
+        let hit = unsafe { bvh.any_packet(&rays[..n], &sheared[..n]) };
+        for (l, &i) in from[..n].iter().enumerate() {
+            out[i] = hit & (1 << l) != 0;
+        }
     }
 }
 

@@ -22,6 +22,11 @@ pub(crate) struct SoaTriangle {
 }
 
 impl SoaTriangle {
+    /// Coordinate `a` of vertex `v`: `coord(a)[v]`.
+    pub(crate) fn coord(&self, a: usize) -> Vec3A {
+        self.p[a]
+    }
+
     pub(crate) fn new(v: [Vec3A; 3]) -> Self {
         SoaTriangle {
             p: [
@@ -77,6 +82,13 @@ impl ShearedRay {
             s: [d[kx] * inv_dz, d[ky] * inv_dz, inv_dz],
             tmin: ray.tmin,
         }
+    }
+
+    /// The axis permutation `(kx, ky, kz)`, the origin in permuted order and
+    /// the shear `(dx/dz, dy/dz, 1/dz)` (for the packet test, which keeps
+    /// them in lanes).
+    pub(crate) fn parts(&self) -> ([usize; 3], [f32; 3], [f32; 3]) {
+        (self.k, self.o, self.s)
     }
 
     /// Sheared 2-D vertex coordinates and the z coordinates (before the 1/dz scale).
@@ -163,6 +175,15 @@ pub(crate) struct BaryTerms {
 }
 
 impl BaryTerms {
+    pub(crate) fn new(v: f32, w: f32, det: f32) -> Self {
+        BaryTerms { v, w, det }
+    }
+
+    /// `(V, W, det)`.
+    pub(crate) fn parts(self) -> (f32, f32, f32) {
+        (self.v, self.w, self.det)
+    }
+
     /// `(V, W) / det`: the weights of v1 and v2 (zero for an edge-on triangle).
     pub(crate) fn barycentrics(self) -> Vec2 {
         if self.det == 0.0 {
@@ -212,6 +233,11 @@ impl Tri4 {
             count: tris.len() as u32,
             p,
         }
+    }
+
+    /// Coordinate `a` of vertex `v` of the packet's lanes: `coords()[a][v]`.
+    pub(crate) fn coords(&self) -> &[[Vec4; 3]; 3] {
+        &self.p
     }
 
     /// Lane `l` as a single triangle.
