@@ -1,7 +1,9 @@
 //! Ray traversal throughput (rays/s): closest hit (`Scene::intersect`) and
 //! occlusion (`Scene::occluded`) on primary (coherent), random (incoherent) and
-//! diffuse-bounce rays, with 1 thread and with all threads, on the Stanford
-//! bunny (69k triangles, skipped when the assets are absent) and on a generated
+//! diffuse-bounce rays, with 1 thread and with all threads, ray by ray and in
+//! packets of 8 consecutive rays (`Scene::intersect_packet`,
+//! `Scene::occluded_packet`), on the Cornell box (32 triangles), the Stanford
+//! bunny (69k triangles, skipped when the assets are absent) and a generated
 //! 1,048,576-triangle displaced sphere (the mesh of `tools/peers/make_mesh.py`).
 //!
 //!     cargo bench -p suite --bench traversal
@@ -16,7 +18,7 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
 
-use bvh_scene::{LoadOptions, Ray, Scene};
+use bvh_scene::{LoadOptions, PACKET_LANES, Ray, Scene, ShadowRay};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -29,13 +31,26 @@ const CHUNK: usize = 4096;
 enum Query {
     Closest,
     Occluded,
+    /// `Closest` in packets of [`PACKET_LANES`] consecutive rays.
+    ClosestPacket,
+    /// `Occluded` in packets of [`PACKET_LANES`] consecutive rays.
+    OccludedPacket,
 }
 
 impl Query {
+    const ALL: [Query; 4] = [
+        Query::Closest,
+        Query::Occluded,
+        Query::ClosestPacket,
+        Query::OccludedPacket,
+    ];
+
     fn name(self) -> &'static str {
         match self {
             Query::Closest => "closest",
             Query::Occluded => "occluded",
+            Query::ClosestPacket => "closest-packet",
+            Query::OccludedPacket => "occluded-packet",
         }
     }
 }
@@ -51,6 +66,35 @@ fn trace(scene: &Scene, rays: &[Ray], query: Query) -> u64 {
             .iter()
             .filter(|r| scene.occluded(Vec3::from(r.origin), Vec3::from(r.direction), r.tmax))
             .count() as u64,
+        Query::ClosestPacket => {
+            let mut hits = [None; PACKET_LANES];
+            rays.chunks(PACKET_LANES)
+                .map(|p| {
+                    scene.intersect_packet(p, &mut hits);
+                    hits[..p.len()]
+                        .iter()
+                        .map(|h| h.map_or(0, |h| u64::from(h.primitive)))
+                        .sum::<u64>()
+                })
+                .sum()
+        }
+        Query::OccludedPacket => {
+            let mut out = [false; PACKET_LANES];
+            rays.chunks(PACKET_LANES)
+                .map(|p| {
+                    let q: [ShadowRay; PACKET_LANES] = std::array::from_fn(|l| {
+                        let r = &p[l.min(p.len() - 1)];
+                        ShadowRay {
+                            origin: r.origin.into(),
+                            direction: r.direction.into(),
+                            t_max: r.tmax,
+                        }
+                    });
+                    scene.occluded_packet(&q[..p.len()], &mut out);
+                    out[..p.len()].iter().filter(|&&o| o).count() as u64
+                })
+                .sum()
+        }
     }
 }
 
@@ -102,7 +146,7 @@ fn bench_scene(c: &mut Criterion, name: &str, path: &Path) {
         ("bounce", &bounce),
     ] {
         group.throughput(Throughput::Elements(rays.len() as u64));
-        for query in [Query::Closest, Query::Occluded] {
+        for query in Query::ALL {
             let id = format!("{set}/{}", query.name());
             group.bench_with_input(BenchmarkId::new(id.clone(), "1thread"), rays, |b, rays| {
                 b.iter(|| black_box(trace(&scene, rays, query)))
@@ -118,6 +162,8 @@ fn bench_scene(c: &mut Criterion, name: &str, path: &Path) {
 }
 
 fn traversal(c: &mut Criterion) {
+    let cornell = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-box.gltf");
+    bench_scene(c, "cornell", &cornell);
     if let Some(bunny) = common::asset("gltf/stanford/bunny.glb") {
         bench_scene(c, "bunny", &bunny);
     }

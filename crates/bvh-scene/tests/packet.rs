@@ -195,7 +195,11 @@ fn check(scene: &Scene, targets: &[Vec3], what: &str, seed: u64) -> (usize, usiz
         let mut occluded = vec![false; shadows.len()];
         scene.occluded_packet(&shadows, &mut occluded);
         for (q, &o) in shadows.iter().zip(&occluded) {
-            assert_eq!(o, scene.occluded(q.origin, q.direction, q.t_max), "{what}: {q:?}");
+            assert_eq!(
+                o,
+                scene.occluded(q.origin, q.direction, q.t_max),
+                "{what}: {q:?}"
+            );
             blocked += usize::from(o);
         }
     }
@@ -218,7 +222,10 @@ fn packets_equal_single_rays_bit_for_bit() {
                 let (hits, blocked) = check(&scene, &grid_targets(), &what, 3);
                 eprintln!("{what}: {hits} hits, {blocked} shadow rays blocked");
                 // The rays must exercise both outcomes (a test of nothing fails nothing).
-                assert!(hits > 2000 && blocked > 1000, "{what}: {hits} hits, {blocked} blocked");
+                assert!(
+                    hits > 2000 && blocked > 1000,
+                    "{what}: {hits} hits, {blocked} blocked"
+                );
             }
         }
     }
@@ -237,5 +244,8 @@ fn packets_equal_single_rays_on_the_bunny() {
     let scene = load(&path, BuildPreset::Medium, BvhLayout::Cwbvh);
     let (hits, blocked) = check(&scene, &mesh_targets(&scene), "bunny", 9);
     eprintln!("bunny: {hits} hits, {blocked} shadow rays blocked");
-    assert!(hits > 2000 && blocked > 1000, "{hits} hits, {blocked} blocked");
+    assert!(
+        hits > 2000 && blocked > 1000,
+        "{hits} hits, {blocked} blocked"
+    );
 }

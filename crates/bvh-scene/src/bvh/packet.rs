@@ -33,7 +33,7 @@ use glam::Vec2;
 use obvhs::ray::Ray;
 
 use super::{Avx, AvxRay, ChildRef, Isa, NodeRay, NodeTest, Query, STACK, WideBvh, avx_node_lanes};
-use crate::triangle::{BaryTerms, ShearedRay, SoaTriangle};
+use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4};
 
 /// Rays in a packet: the lanes of an AVX register.
 pub(crate) const LANES: usize = 8;
@@ -107,38 +107,34 @@ struct Shear {
 
 impl Shear {
     /// Lanes past `rays.len()` repeat ray 0 (they are never active).
+    /// `rays[l]` is the ray `sheared[l]` was made from.
     #[target_feature(enable = "avx")]
     #[inline]
-    fn new(rays: &[ShearedRay]) -> Shear {
-        let mut o = [[0.0f32; LANES]; 3];
-        let mut s = [[0.0f32; LANES]; 3];
-        let mut k = [[[0u32; LANES]; 2]; 3];
-        let mut tmin = [0.0f32; LANES];
+    fn new(rays: &[Ray], sheared: &[ShearedRay]) -> Shear {
+        #[repr(C, align(32))]
+        struct Lanes([[f32; LANES]; 10]);
+        // Rows 0–2: origin, 3–5: shear, 6–8: the axis of each role (as a
+        // float, compared below), 9: tmin.
+        let mut a = Lanes([[0.0; LANES]; 10]);
         for l in 0..LANES {
-            let r = &rays[if l < rays.len() { l } else { 0 }];
-            let (axes, po, ps) = r.parts();
-            for role in 0..3 {
-                // The permuted origin's role-th coordinate is world axis axes[role].
-                o[axes[role]][l] = po[role];
-                s[role][l] = ps[role];
-                for (bit, axis) in [(0usize, 0usize), (1, 1)] {
-                    if axes[role] == axis {
-                        k[role][bit][l] = u32::MAX;
-                    }
-                }
+            let i = if l < rays.len() { l } else { 0 };
+            let (axes, _, shear) = sheared[i].parts();
+            let o = rays[i].origin.to_array();
+            for r in 0..3 {
+                a.0[r][l] = o[r];
+                a.0[3 + r][l] = shear[r];
+                a.0[6 + r][l] = axes[r] as f32;
             }
-            tmin[l] = r.tmin;
+            a.0[9][l] = sheared[i].tmin;
         }
-        // SAFETY: unaligned loads of local arrays of 8 lanes.
-        unsafe {
-            let load = |a: &[f32; LANES]| _mm256_loadu_ps(a.as_ptr());
-            let load_mask = |a: &[u32; LANES]| _mm256_loadu_ps(a.as_ptr().cast::<f32>());
-            Shear {
-                o: o.each_ref().map(load),
-                s: s.each_ref().map(load),
-                k: k.each_ref().map(|r| r.each_ref().map(load_mask)),
-                tmin: load(&tmin),
-            }
+        // SAFETY: aligned loads of the rows of a local 32-byte-aligned array.
+        let row = |r: usize| unsafe { _mm256_load_ps(a.0[r].as_ptr()) };
+        let is = |r: usize, axis: f32| _mm256_cmp_ps::<_CMP_EQ_OQ>(row(r), _mm256_set1_ps(axis));
+        Shear {
+            o: [row(0), row(1), row(2)],
+            s: [row(3), row(4), row(5)],
+            k: [6, 7, 8].map(|r| [is(r, 0.0), is(r, 1.0)]),
+            tmin: row(9),
         }
     }
 }
@@ -220,84 +216,72 @@ fn triangle(sh: &Shear, c: &[[f32; 3]; 3], tmax: __m256) -> TriLanes {
     }
 }
 
-/// The closest hit so far of every lane: the least (t, slot); `t` starts at
-/// the ray's `tmax` (a hit exactly there is not taken, as in the single-ray
-/// traversal) and `slot` holds `u32` bits.
+/// The closest hit so far of every lane: the least (t, slot), lane `l` in
+/// element `l`; `t` starts at the ray's `tmax` (a hit exactly there is not
+/// taken, as in the single-ray traversal). Kept in memory, loaded into
+/// registers by the 8-lane leaf test and updated in place by the per-ray one.
+#[repr(C, align(32))]
 struct Best {
-    t: __m256,
-    slot: __m256,
-    v: __m256,
-    w: __m256,
-    det: __m256,
+    t: [f32; LANES],
+    v: [f32; LANES],
+    w: [f32; LANES],
+    det: [f32; LANES],
+    slot: [u32; LANES],
     /// Lanes with a hit.
     hit: u32,
 }
 
-/// Lane arrays of [`Best`], for the rare per-lane updates.
-struct BestLanes {
-    t: [f32; LANES],
-    slot: [u32; LANES],
-    v: [f32; LANES],
-    w: [f32; LANES],
-    det: [f32; LANES],
-}
-
 impl Best {
-    #[target_feature(enable = "avx")]
-    #[inline]
-    fn lanes(&self) -> BestLanes {
-        let store = |x: __m256| {
-            let mut a = [0.0f32; LANES];
-            // SAFETY: an unaligned store to a local array of 8 lanes.
-            unsafe { _mm256_storeu_ps(a.as_mut_ptr(), x) };
-            a
-        };
-        BestLanes {
-            t: store(self.t),
-            slot: store(self.slot).map(f32::to_bits),
-            v: store(self.v),
-            w: store(self.w),
-            det: store(self.det),
-        }
-    }
-
-    #[target_feature(enable = "avx")]
-    #[inline]
-    fn set_lanes(&mut self, b: &BestLanes) {
-        // SAFETY: unaligned loads of local arrays of 8 lanes.
-        unsafe {
-            let load = |a: &[f32; LANES]| _mm256_loadu_ps(a.as_ptr());
-            self.t = load(&b.t);
-            self.slot = _mm256_loadu_ps(b.slot.as_ptr().cast::<f32>());
-            self.v = load(&b.v);
-            self.w = load(&b.w);
-            self.det = load(&b.det);
+    /// Offers lane `l` the hit (t, slot) by the least (t, slot) rule;
+    /// `terms` are computed only if it is taken.
+    #[inline(always)]
+    fn offer(&mut self, l: usize, t: f32, slot: u32, terms: impl FnOnce() -> BaryTerms) {
+        let had = self.hit & (1 << l) != 0;
+        if t < self.t[l] || (had && t == self.t[l] && slot < self.slot[l]) {
+            (self.t[l], self.slot[l]) = (t, slot);
+            (self.v[l], self.w[l], self.det[l]) = terms().parts();
+            self.hit |= 1 << l;
         }
     }
 }
 
-/// The scalar test of `tri` for the lanes `lanes` (edge function rounded to
-/// zero: the double-precision recomputation), merged into `best` by the least
-/// (t, slot) rule.
-#[cold]
-#[inline(never)]
-#[target_feature(enable = "avx")]
-fn closest_by_lane(best: &mut Best, rays: &[ShearedRay], lanes: u32, tri: &SoaTriangle, slot: u32) {
-    let mut b = best.lanes();
-    let mut m = lanes;
-    while m != 0 {
-        let l = m.trailing_zeros() as usize;
-        m &= m - 1;
-        let t = rays[l].intersect(tri, b.t[l]);
-        let had = best.hit & (1 << l) != 0;
-        if t.is_finite() && (t < b.t[l] || (had && t == b.t[l] && slot < b.slot[l])) {
-            let terms = rays[l].bary_terms(tri);
-            (b.t[l], b.slot[l]) = (t, slot);
-            (b.v[l], b.w[l], b.det[l]) = terms.parts();
-            best.hit |= 1 << l;
+/// [`Best`] in registers, for the 8-lane leaf test.
+struct BestRegs {
+    t: __m256,
+    v: __m256,
+    w: __m256,
+    det: __m256,
+    slot: __m256,
+}
+
+impl BestRegs {
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn load(b: &Best) -> BestRegs {
+        // SAFETY: aligned loads of the 32-byte-aligned lane arrays of `b`.
+        unsafe {
+            BestRegs {
+                t: _mm256_load_ps(b.t.as_ptr()),
+                v: _mm256_load_ps(b.v.as_ptr()),
+                w: _mm256_load_ps(b.w.as_ptr()),
+                det: _mm256_load_ps(b.det.as_ptr()),
+                slot: _mm256_load_ps(b.slot.as_ptr().cast::<f32>()),
+            }
         }
     }
-    best.set_lanes(&b);
+
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn store(&self, b: &mut Best) {
+        // SAFETY: aligned stores to the 32-byte-aligned lane arrays of `b`.
+        unsafe {
+            _mm256_store_ps(b.t.as_mut_ptr(), self.t);
+            _mm256_store_ps(b.v.as_mut_ptr(), self.v);
+            _mm256_store_ps(b.w.as_mut_ptr(), self.w);
+            _mm256_store_ps(b.det.as_mut_ptr(), self.det);
+            _mm256_store_ps(b.slot.as_mut_ptr().cast::<f32>(), self.slot);
+        }
+    }
 }
 
 /// A stack entry: a child, the rays that entered its box, and the nearest of
@@ -339,10 +323,9 @@ impl WideBvh {
         if n == 0 {
             return;
         }
-        let best = self.packet(Query::Closest, &rays[..n], &sheared[..n]);
-        let b = best.lanes();
+        let b = self.packet(Query::Closest, &rays[..n], &sheared[..n]);
         for (l, o) in out[..n].iter_mut().enumerate() {
-            *o = (best.hit & (1 << l) != 0).then(|| PacketHit {
+            *o = (b.hit & (1 << l) != 0).then(|| PacketHit {
                 slot: b.slot[l] as usize,
                 t: b.t[l],
                 bary: BaryTerms::new(b.v[l], b.w[l], b.det[l]).barycentrics(),
@@ -391,30 +374,35 @@ impl WideBvh {
         let lane = |l: usize| if l < n { l } else { 0 };
         let node_rays: [AvxRay; LANES] =
             std::array::from_fn(|l| Avx::prepare(&NodeRay::new(&rays[lane(l)])));
-        let sh = Shear::new(sheared);
-        let ray_tmax_lanes: [f32; LANES] = std::array::from_fn(|l| rays[lane(l)].tmax);
-        // Per lane the closest distance so far, for the node tests (the ray's
-        // tmax until a hit; fixed for `Any`).
-        let mut tmax = ray_tmax_lanes;
-        // SAFETY: an unaligned load of a local array of 8 lanes.
-        let ray_tmax = unsafe { _mm256_loadu_ps(ray_tmax_lanes.as_ptr()) };
-        let zero = _mm256_setzero_ps();
+        let ray_tmax: [f32; LANES] = std::array::from_fn(|l| rays[lane(l)].tmax);
         let mut best = Best {
             t: ray_tmax,
-            slot: zero,
-            v: zero,
-            w: zero,
-            det: zero,
+            v: [0.0; LANES],
+            w: [0.0; LANES],
+            det: [0.0; LANES],
+            slot: [0; LANES],
             hit: 0,
         };
+        let leaf = Leaf {
+            query,
+            sh: Shear::new(rays, sheared),
+            sheared,
+            ray_tmax,
+        };
+        let inf = _mm256_set1_ps(f32::INFINITY);
         let mut sp = 0usize;
         let mut current = ChildRef::node(0);
         let mut lanes = all;
         loop {
             if !current.is_leaf() {
                 let node = &self.nodes[current.0 as usize];
-                let (mut any, mut acc) = (zero, zero);
-                let mut near = _mm256_set1_ps(f32::INFINITY);
+                let zero = _mm256_setzero_ps();
+                let (mut any, mut acc, mut near) = (zero, zero, inf);
+                // The node tests use each ray's closest hit so far (its tmax for `Any`).
+                let tmax = match query {
+                    Query::Closest => &best.t,
+                    Query::Any => &ray_tmax,
+                };
                 let mut m = lanes;
                 while m != 0 {
                     let l = m.trailing_zeros() as usize & 7;
@@ -425,20 +413,19 @@ impl WideBvh {
                     // Bit l in the lanes of the children ray l entered.
                     let bit = _mm256_castsi256_ps(_mm256_set1_epi32(1 << l));
                     acc = _mm256_or_ps(acc, _mm256_and_ps(hit, bit));
-                    near = _mm256_min_ps(
-                        near,
-                        _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t0, hit),
-                    );
+                    near = _mm256_min_ps(near, _mm256_blendv_ps(inf, t0, hit));
                 }
                 let mask = _mm256_movemask_ps(any) as u32;
                 if mask != 0 {
-                    let mut who = [0u32; LANES];
-                    let mut dist = [0.0f32; LANES];
-                    // SAFETY: unaligned stores to local arrays of 8 lanes.
+                    #[repr(C, align(32))]
+                    struct Row<T>([T; LANES]);
+                    let (mut who, mut dist) = (Row([0u32; LANES]), Row([0.0f32; LANES]));
+                    // SAFETY: aligned stores to local 32-byte-aligned arrays.
                     unsafe {
-                        _mm256_storeu_ps(who.as_mut_ptr().cast::<f32>(), acc);
-                        _mm256_storeu_ps(dist.as_mut_ptr(), near);
+                        _mm256_store_ps(who.0.as_mut_ptr().cast::<f32>(), acc);
+                        _mm256_store_ps(dist.0.as_mut_ptr(), near);
                     }
+                    let (who, dist) = (who.0, dist.0);
                     let first = mask.trailing_zeros() as usize & 7;
                     if mask & (mask - 1) == 0 {
                         // One child entered: descend without the stack.
@@ -478,34 +465,18 @@ impl WideBvh {
                 }
             } else {
                 let i = current.leaf_index();
-                let leaf = Leaf {
-                    query,
-                    sh: &sh,
-                    sheared,
-                    ray_tmax,
-                    ray_tmax_lanes: &ray_tmax_lanes,
-                };
                 if current.is_single() {
-                    let s = &self.leaves.singles[i];
-                    let c = [0, 1, 2].map(|a| s.tri.coord(a).to_array());
-                    leaf.triangle(&mut best, lanes, &c, s.first, || s.tri);
+                    leaf.single(&mut best, lanes, &self.leaves.singles[i]);
                 } else {
-                    let packet = &self.leaves.packets[i];
-                    let p = packet.coords();
-                    for j in 0..(packet.count as usize).min(4) {
-                        let c = [0, 1, 2].map(|a| [0, 1, 2].map(|v| p[a][v][j]));
-                        let slot = packet.first + j as u32;
-                        leaf.triangle(&mut best, lanes, &c, slot, || packet.lane(j));
-                    }
+                    leaf.packet(&mut best, lanes, &self.leaves.packets[i]);
                 }
-                match query {
-                    // SAFETY: an unaligned store to a local array of 8 lanes.
-                    Query::Closest => unsafe { _mm256_storeu_ps(tmax.as_mut_ptr(), best.t) },
-                    Query::Any if best.hit == all => return best,
-                    Query::Any => {}
+                if query == Query::Any && best.hit == all {
+                    return best;
                 }
             }
             // Pop the nearest entry that some ray still needs.
+            // SAFETY: an aligned load of `best.t`.
+            let best_t = unsafe { _mm256_load_ps(best.t.as_ptr()) };
             loop {
                 if sp == 0 {
                     return best;
@@ -516,7 +487,7 @@ impl WideBvh {
                 let live = match query {
                     // Rays whose closest hit so far is not nearer than the box.
                     Query::Closest => _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(
-                        best.t,
+                        best_t,
                         _mm256_set1_ps(e.near),
                     )) as u32,
                     // Rays not yet blocked.
@@ -532,102 +503,222 @@ impl WideBvh {
     }
 }
 
-/// What a leaf triangle's test needs besides the triangle.
+/// What a leaf's test needs besides the leaf.
 struct Leaf<'a> {
     query: Query,
-    sh: &'a Shear,
+    sh: Shear,
     sheared: &'a [ShearedRay],
-    ray_tmax: __m256,
-    ray_tmax_lanes: &'a [f32; LANES],
+    ray_tmax: [f32; LANES],
 }
 
+/// Rays at or below which a leaf of `count` triangles is tested ray by ray
+/// (each ray's whole leaf in the single-ray test's lanes, [`ShearedRay::intersect4`],
+/// or one scalar test for a one-triangle leaf) rather than triangle by
+/// triangle across the packet's lanes. By instruction counts (callgrind): the
+/// 8-lane test of one triangle costs about as much as one ray's 4-lane test
+/// of a whole packet, and two scalar tests.
+const PER_RAY_UP_TO: [u32; 5] = [0, 2, 2, 3, 4];
+
 impl Leaf<'_> {
-    /// One leaf triangle (`c`, at `slot`; `tri` builds it for the scalar
-    /// path) against the rays `lanes`: merged into `best` (closest), or
-    /// marking in `best.hit` the rays it blocks (any).
+    /// The rays of `lanes` that still need this leaf: all for
+    /// [`Query::Closest`]; the unblocked ones for [`Query::Any`].
+    #[inline(always)]
+    fn needing(&self, best: &Best, lanes: u32) -> u32 {
+        match self.query {
+            Query::Closest => lanes,
+            Query::Any => lanes & !best.hit,
+        }
+    }
+
+    /// A one-triangle leaf against the rays `lanes`.
     #[target_feature(enable = "avx")]
     #[inline]
-    fn triangle(
+    fn single(&self, best: &mut Best, lanes: u32, leaf: &Single) {
+        let lanes = self.needing(best, lanes);
+        if lanes.count_ones() <= PER_RAY_UP_TO[1] {
+            let mut m = lanes;
+            while m != 0 {
+                let l = m.trailing_zeros() as usize & 7;
+                m &= m - 1;
+                let ray = &self.sheared[l];
+                self.offer_scalar(
+                    best,
+                    l,
+                    ray.intersect(&leaf.tri, self.tmax(best, l)),
+                    leaf.first,
+                    &leaf.tri,
+                );
+            }
+            return;
+        }
+        let c = [0, 1, 2].map(|a| leaf.tri.coord(a).to_array());
+        self.triangles(best, lanes, &[(c, leaf.first)], |_| leaf.tri);
+    }
+
+    /// A leaf packet of 2–4 triangles against the rays `lanes`.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn packet(&self, best: &mut Best, lanes: u32, leaf: &Tri4) {
+        let lanes = self.needing(best, lanes);
+        let count = (leaf.count as usize).min(4);
+        if lanes.count_ones() <= PER_RAY_UP_TO[count] {
+            let mut m = lanes;
+            while m != 0 {
+                let l = m.trailing_zeros() as usize & 7;
+                m &= m - 1;
+                if let Some((slot, t, terms)) = self.sheared[l].intersect4(leaf, self.tmax(best, l))
+                {
+                    self.offer(best, l, t, slot as u32, || terms);
+                }
+            }
+            return;
+        }
+        let p = leaf.coords();
+        let mut tris = [([[0.0f32; 3]; 3], 0u32); 4];
+        for (j, t) in tris[..count].iter_mut().enumerate() {
+            *t = (
+                [0, 1, 2].map(|a| [0, 1, 2].map(|v| p[a][v].as_ref()[j])),
+                leaf.first + j as u32,
+            );
+        }
+        self.triangles(best, lanes, &tris[..count], |j| leaf.lane(j));
+    }
+
+    /// The distance limit of ray `l`'s tests.
+    #[inline(always)]
+    fn tmax(&self, best: &Best, l: usize) -> f32 {
+        match self.query {
+            Query::Closest => best.t[l],
+            Query::Any => self.ray_tmax[l],
+        }
+    }
+
+    /// Ray `l`'s hit `t` (∞: none) of a leaf's triangle `tri` at `slot`.
+    #[inline(always)]
+    fn offer_scalar(&self, best: &mut Best, l: usize, t: f32, slot: u32, tri: &SoaTriangle) {
+        if t.is_finite() {
+            self.offer(best, l, t, slot, || self.sheared[l].bary_terms(tri));
+        }
+    }
+
+    /// Ray `l`'s hit (t within its limit, at `slot`): merged by the least
+    /// (t, slot) rule, or, for `Any`, a block when below its tmax.
+    #[inline(always)]
+    fn offer(
+        &self,
+        best: &mut Best,
+        l: usize,
+        t: f32,
+        slot: u32,
+        terms: impl FnOnce() -> BaryTerms,
+    ) {
+        match self.query {
+            Query::Closest => best.offer(l, t, slot, terms),
+            Query::Any => {
+                if t < self.ray_tmax[l] {
+                    best.hit |= 1 << l;
+                }
+            }
+        }
+    }
+
+    /// Each of `tris` (coordinates `c[a][v]`, slot; `tri(j)` builds the
+    /// `j`-th for the scalar path) against all rays `lanes` at once.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn triangles(
         &self,
         best: &mut Best,
         lanes: u32,
-        c: &[[f32; 3]; 3],
-        slot: u32,
-        tri: impl Fn() -> SoaTriangle,
+        tris: &[([[f32; 3]; 3], u32)],
+        tri: impl Fn(usize) -> SoaTriangle,
     ) {
+        let active = lane_mask(lanes);
         match self.query {
             Query::Closest => {
-                let r = triangle(self.sh, c, best.t);
-                let ok = _mm256_and_ps(r.ok, lane_mask(lanes));
-                let mut better =
-                    _mm256_movemask_ps(_mm256_and_ps(ok, _mm256_cmp_ps::<_CMP_LT_OQ>(r.t, best.t)))
-                        as u32;
-                let tie =
-                    _mm256_movemask_ps(_mm256_and_ps(ok, _mm256_cmp_ps::<_CMP_EQ_OQ>(r.t, best.t)))
-                        as u32
+                let mut r = BestRegs::load(best);
+                for (j, &(c, slot)) in tris.iter().enumerate() {
+                    let h = triangle(&self.sh, &c, r.t);
+                    let ok = _mm256_and_ps(h.ok, active);
+                    let mut better = _mm256_movemask_ps(_mm256_and_ps(
+                        ok,
+                        _mm256_cmp_ps::<_CMP_LT_OQ>(h.t, r.t),
+                    )) as u32;
+                    let tie = _mm256_movemask_ps(_mm256_and_ps(
+                        ok,
+                        _mm256_cmp_ps::<_CMP_EQ_OQ>(h.t, r.t),
+                    )) as u32
                         & best.hit;
-                if tie != 0 {
-                    // Equal distance: the lower slot wins (rare: a ray through
-                    // an edge or vertex shared by two leaves).
-                    let b = best.lanes();
-                    let mut m = tie;
-                    while m != 0 {
-                        let l = m.trailing_zeros() as usize;
-                        m &= m - 1;
-                        if slot < b.slot[l] {
-                            better |= 1 << l;
+                    if tie != 0 {
+                        // Equal distance: the lower slot wins (rare: a ray
+                        // through an edge or vertex shared by two leaves).
+                        r.store(best);
+                        let mut m = tie;
+                        while m != 0 {
+                            let l = m.trailing_zeros() as usize & 7;
+                            m &= m - 1;
+                            if slot < best.slot[l] {
+                                better |= 1 << l;
+                            }
+                        }
+                    }
+                    if better != 0 {
+                        let mask = lane_mask(better);
+                        let s = _mm256_castsi256_ps(_mm256_set1_epi32(slot as i32));
+                        r.t = _mm256_blendv_ps(r.t, h.t, mask);
+                        r.slot = _mm256_blendv_ps(r.slot, s, mask);
+                        r.v = _mm256_blendv_ps(r.v, h.v, mask);
+                        r.w = _mm256_blendv_ps(r.w, h.w, mask);
+                        r.det = _mm256_blendv_ps(r.det, h.det, mask);
+                        best.hit |= better;
+                    }
+                    let zero = h.zero & lanes;
+                    if zero != 0 {
+                        // An edge function rounded to zero: the scalar test
+                        // (its double-precision recomputation) for those rays.
+                        r.store(best);
+                        let t = tri(j);
+                        let mut m = zero;
+                        while m != 0 {
+                            let l = m.trailing_zeros() as usize & 7;
+                            m &= m - 1;
+                            let th = self.sheared[l].intersect(&t, best.t[l]);
+                            self.offer_scalar(best, l, th, slot, &t);
+                        }
+                        r = BestRegs::load(best);
+                    }
+                }
+                r.store(best);
+            }
+            Query::Any => {
+                // SAFETY: an unaligned load of a lane array.
+                let tmax = unsafe { _mm256_loadu_ps(self.ray_tmax.as_ptr()) };
+                for (j, &(c, _)) in tris.iter().enumerate() {
+                    let lanes = lanes & !best.hit;
+                    if lanes == 0 {
+                        return;
+                    }
+                    let h = triangle(&self.sh, &c, tmax);
+                    let ok = _mm256_and_ps(h.ok, lane_mask(lanes));
+                    // Below tmax, strictly (as the single-ray traversal).
+                    best.hit |= _mm256_movemask_ps(_mm256_and_ps(
+                        ok,
+                        _mm256_cmp_ps::<_CMP_LT_OQ>(h.t, tmax),
+                    )) as u32;
+                    let zero = h.zero & lanes;
+                    if zero != 0 {
+                        let t = tri(j);
+                        let mut m = zero;
+                        while m != 0 {
+                            let l = m.trailing_zeros() as usize & 7;
+                            m &= m - 1;
+                            if self.sheared[l].intersect(&t, self.ray_tmax[l]) < self.ray_tmax[l] {
+                                best.hit |= 1 << l;
+                            }
                         }
                     }
                 }
-                if better != 0 {
-                    let mask = lane_mask(better);
-                    let s = _mm256_castsi256_ps(_mm256_set1_epi32(slot as i32));
-                    best.t = _mm256_blendv_ps(best.t, r.t, mask);
-                    best.slot = _mm256_blendv_ps(best.slot, s, mask);
-                    best.v = _mm256_blendv_ps(best.v, r.v, mask);
-                    best.w = _mm256_blendv_ps(best.w, r.w, mask);
-                    best.det = _mm256_blendv_ps(best.det, r.det, mask);
-                    best.hit |= better;
-                }
-                let zero = r.zero & lanes;
-                if zero != 0 {
-                    closest_by_lane(best, self.sheared, zero, &tri(), slot);
-                }
-            }
-            Query::Any => {
-                let lanes = lanes & !best.hit;
-                if lanes == 0 {
-                    return;
-                }
-                let r = triangle(self.sh, c, self.ray_tmax);
-                let ok = _mm256_and_ps(r.ok, lane_mask(lanes));
-                // Below tmax, strictly (as the single-ray traversal).
-                best.hit |= _mm256_movemask_ps(_mm256_and_ps(
-                    ok,
-                    _mm256_cmp_ps::<_CMP_LT_OQ>(r.t, self.ray_tmax),
-                )) as u32;
-                let zero = r.zero & lanes;
-                if zero != 0 {
-                    best.hit |= any_by_lane(self.sheared, self.ray_tmax_lanes, zero, &tri());
-                }
             }
         }
     }
-}
-
-/// The scalar any-hit test of `tri` for the lanes `lanes` (see
-/// [`closest_by_lane`]): the lanes it blocks below their `tmax`.
-#[cold]
-#[inline(never)]
-fn any_by_lane(rays: &[ShearedRay], tmax: &[f32; LANES], lanes: u32, tri: &SoaTriangle) -> u32 {
-    let mut hit = 0;
-    let mut m = lanes;
-    while m != 0 {
-        let l = m.trailing_zeros() as usize;
-        m &= m - 1;
-        if rays[l].intersect(tri, tmax[l]) < tmax[l] {
-            hit |= 1 << l;
-        }
-    }
-    hit
 }
