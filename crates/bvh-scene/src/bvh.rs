@@ -163,7 +163,7 @@ pub(crate) struct NodeRay {
 }
 
 impl NodeRay {
-    fn new(ray: &Ray) -> Self {
+    pub(crate) fn new(ray: &Ray) -> Self {
         let (o, inv) = (ray.origin.to_array(), ray.inv_direction.to_array());
         let d = ray.direction.to_array();
         NodeRay {
@@ -185,7 +185,7 @@ impl NodeRay {
 pub(crate) trait NodeTest {
     /// The ray's constants in this implementation's registers (broadcast once
     /// per ray, not per node).
-    type Ray;
+    type Ray: Copy;
     fn prepare(ray: &NodeRay) -> Self::Ray;
     fn test(node: &WideNode, ray: &Self::Ray, tmax: f32) -> (u32, [f32; 8]);
 }
@@ -419,7 +419,7 @@ pub(crate) fn prefetch<T>(x: &T) {
 
 /// A traversal stack entry: a child and its entry distance.
 #[derive(Clone, Copy)]
-struct Entry {
+pub(crate) struct Entry {
     child: ChildRef,
     t: f32,
 }
@@ -427,11 +427,11 @@ struct Entry {
 /// Entries of the on-stack traversal stack. Each inner node visited pushes at
 /// most 7 entries more than it pops, so a tree of depth D needs at most 7·D + 1;
 /// deeper trees (depth > 26: never seen from the builder) use a heap stack.
-const STACK: usize = 184;
+pub(crate) const STACK: usize = 184;
 
 /// What a traversal looks for.
 #[derive(Clone, Copy, PartialEq, Eq)]
-enum Query {
+pub(crate) enum Query {
     /// The closest hit: children are visited nearest-first and culled by the
     /// closest distance so far.
     Closest,
@@ -619,130 +619,201 @@ impl WideBvh {
         stack: &mut [MaybeUninit<Entry>],
     ) -> Option<Found> {
         let node_ray = T::prepare(&NodeRay::new(ray));
-        let mut tmax = ray.tmax;
-        let mut best: Option<(usize, f32, BaryTerms)> = None;
-        let mut best_leaf = ChildRef::default();
-        let mut sp = 0usize;
-        let mut current = ChildRef::node(0);
-        loop {
-            if !current.is_leaf() {
-                let node = &self.nodes[current.0 as usize];
-                let (mask, near) = T::test(node, &node_ray, tmax);
-                if mask != 0 {
-                    // Child indices are below 8 (`& 7`: no bounds checks).
-                    let first = mask.trailing_zeros() as usize & 7;
-                    let rest = mask & (mask - 1);
-                    if rest == 0 {
-                        // One child hit: descend without touching the stack.
-                        current = node.children[first];
-                        continue;
-                    }
-                    if rest & (rest - 1) == 0 {
-                        // Two: descend into the nearer, push the other.
-                        let second = rest.trailing_zeros() as usize & 7;
-                        let (a, b) = if query == Query::Closest && near[second] < near[first] {
-                            (second, first)
-                        } else {
-                            (first, second)
-                        };
-                        self.prefetch(node.children[b]);
-                        stack[sp].write(Entry {
-                            child: node.children[b],
-                            t: near[b],
-                        });
-                        sp += 1;
-                        current = node.children[a];
-                        continue;
-                    }
-                    let base = sp;
-                    let mut m = mask;
-                    while m != 0 {
-                        let c = m.trailing_zeros() as usize & 7;
-                        m &= m - 1;
-                        let e = Entry {
-                            child: node.children[c],
-                            t: near[c],
-                        };
-                        self.prefetch(e.child);
-                        stack[sp].write(e);
-                        sp += 1;
-                    }
-                    if query == Query::Closest {
-                        // Insertion sort of the new entries, farthest first, so
-                        // the nearest is popped first (3–8 entries).
-                        for i in base + 1..sp {
-                            // SAFETY: entries base..sp were written just above.
-                            let e = unsafe { stack[i].assume_init() };
-                            let mut j = i;
-                            while j > base && unsafe { stack[j - 1].assume_init_ref() }.t < e.t {
-                                stack[j] = stack[j - 1];
-                                j -= 1;
-                            }
-                            stack[j].write(e);
-                        }
-                    }
-                    sp -= 1;
-                    // SAFETY: entry sp < the old sp was written (pushes above).
-                    current = unsafe { stack[sp].assume_init() }.child;
-                    continue;
+        let mut w = Walk::new(ray);
+        while self.step::<T, P>(query, &mut w, &node_ray, f, stack) {}
+        self.finish(query, &w, f)
+    }
+
+    /// One step of walk `w`: a visit of its current node or leaf, then, if
+    /// that does not name the next one, the pop of the nearest entry not
+    /// beyond the closest hit so far. `false` when the walk is over (the
+    /// stack is empty, or [`Query::Any`] found a hit): [`WideBvh::finish`]
+    /// then gives its answer. Whole traversals ([`WideBvh::traverse`]) loop
+    /// on it; interleaved ones ([`crate::Scene::intersect_primitives`])
+    /// alternate it between rays, so that one ray's cache misses overlap
+    /// with the other's work.
+    #[inline(always)]
+    pub(crate) fn step<T: NodeTest, P: Primitives>(
+        &self,
+        query: Query,
+        w: &mut Walk,
+        node_ray: &T::Ray,
+        f: &mut P,
+        stack: &mut [MaybeUninit<Entry>],
+    ) -> bool {
+        if !w.current.is_leaf() {
+            let node = &self.nodes[w.current.0 as usize];
+            let (mask, near) = T::test(node, node_ray, w.tmax);
+            if mask != 0 {
+                // Child indices are below 8 (`& 7`: no bounds checks).
+                let first = mask.trailing_zeros() as usize & 7;
+                let rest = mask & (mask - 1);
+                if rest == 0 {
+                    // One child hit: descend without touching the stack.
+                    w.current = node.children[first];
+                    return true;
                 }
-            } else {
-                let i = current.leaf_index();
-                // A single's terms are asked for after the traversal, if it
-                // holds the closest hit (default terms until then).
-                let hit = if current.is_single() {
-                    let leaf = &self.leaves.singles[i];
-                    Some((
-                        leaf.first as usize,
-                        f.single(tmax, leaf),
-                        BaryTerms::default(),
-                    ))
-                } else {
-                    f.packet(tmax, &self.leaves.packets[i])
-                };
-                // The closest hit is the least (t, slot): among equal
-                // distances the lowest slot, whatever order the leaves are
-                // visited in (as the brute-force oracle and the packet
-                // traversal find it).
-                if let Some((slot, t, terms)) = hit
-                    && (t < tmax || (t == tmax && best.is_some_and(|b| slot < b.0)))
-                {
-                    tmax = t;
-                    best = Some((slot, t, terms));
-                    best_leaf = current;
-                    if query == Query::Any {
-                        return Some(Found {
-                            slot,
-                            t,
-                            bary: None,
-                        });
-                    }
-                }
-            }
-            // Pop the nearest entry not beyond the closest hit so far.
-            loop {
-                if sp == 0 {
-                    return best.map(|(slot, t, terms)| {
-                        let terms = if best_leaf.is_single() {
-                            f.terms(&self.leaves.singles[best_leaf.leaf_index()].tri)
-                        } else {
-                            terms
-                        };
-                        Found {
-                            slot,
-                            t,
-                            bary: Some(terms.barycentrics()),
-                        }
+                if rest & (rest - 1) == 0 {
+                    // Two: descend into the nearer, push the other.
+                    let second = rest.trailing_zeros() as usize & 7;
+                    let (a, b) = if query == Query::Closest && near[second] < near[first] {
+                        (second, first)
+                    } else {
+                        (first, second)
+                    };
+                    self.prefetch(node.children[b]);
+                    stack[w.sp].write(Entry {
+                        child: node.children[b],
+                        t: near[b],
                     });
+                    w.sp += 1;
+                    w.current = node.children[a];
+                    return true;
+                }
+                let base = w.sp;
+                let mut sp = w.sp;
+                let mut m = mask;
+                while m != 0 {
+                    let c = m.trailing_zeros() as usize & 7;
+                    m &= m - 1;
+                    let e = Entry {
+                        child: node.children[c],
+                        t: near[c],
+                    };
+                    self.prefetch(e.child);
+                    stack[sp].write(e);
+                    sp += 1;
+                }
+                if query == Query::Closest {
+                    farthest_first(stack, base, sp, |e| e.t);
                 }
                 sp -= 1;
-                // SAFETY: every entry below sp was written by a push and not popped.
-                let e = unsafe { stack[sp].assume_init() };
-                if e.t <= tmax {
-                    current = e.child;
-                    break;
+                // SAFETY: entry sp < the old sp was written (pushes above).
+                w.current = unsafe { stack[sp].assume_init() }.child;
+                w.sp = sp;
+                return true;
+            }
+        } else {
+            let i = w.current.leaf_index();
+            // A single's terms are asked for after the traversal, if it
+            // holds the closest hit (default terms until then).
+            let hit = if w.current.is_single() {
+                let leaf = &self.leaves.singles[i];
+                Some((
+                    leaf.first as usize,
+                    f.single(w.tmax, leaf),
+                    BaryTerms::default(),
+                ))
+            } else {
+                f.packet(w.tmax, &self.leaves.packets[i])
+            };
+            // The closest hit is the least (t, slot): among equal
+            // distances the lowest slot, whatever order the leaves are
+            // visited in (as the brute-force oracle and the packet
+            // traversal find it).
+            if let Some((slot, t, terms)) = hit
+                && (t < w.tmax || (t == w.tmax && w.best.is_some_and(|b| slot < b.0)))
+            {
+                w.tmax = t;
+                w.best = Some((slot, t, terms));
+                w.best_leaf = w.current;
+                if query == Query::Any {
+                    return false;
                 }
             }
+        }
+        // Pop the nearest entry not beyond the closest hit so far.
+        loop {
+            if w.sp == 0 {
+                return false;
+            }
+            w.sp -= 1;
+            // SAFETY: every entry below sp was written by a push and not popped.
+            let e = unsafe { stack[w.sp].assume_init() };
+            if e.t <= w.tmax {
+                w.current = e.child;
+                return true;
+            }
+        }
+    }
+
+    /// The answer of a walk that [`WideBvh::step`] ended: the closest hit
+    /// (with its barycentrics), or the hit that ended a [`Query::Any`] walk
+    /// (without them).
+    #[inline(always)]
+    pub(crate) fn finish<P: Primitives>(&self, query: Query, w: &Walk, f: &P) -> Option<Found> {
+        let (slot, t, terms) = w.best?;
+        if query == Query::Any {
+            return Some(Found {
+                slot,
+                t,
+                bary: None,
+            });
+        }
+        let terms = if w.best_leaf.is_single() {
+            f.terms(&self.leaves.singles[w.best_leaf.leaf_index()].tri)
+        } else {
+            terms
+        };
+        Some(Found {
+            slot,
+            t,
+            bary: Some(terms.barycentrics()),
+        })
+    }
+
+    /// Entries a traversal stack needs (on-stack traversals take [`STACK`]).
+    pub(crate) fn stack_len(&self) -> usize {
+        self.stack_len
+    }
+
+    /// `false` for a BVH without nodes (no triangles): no walk starts.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+}
+
+/// Insertion sort of the entries `base..sp` just pushed, farthest first
+/// (largest `dist`), so that the nearest is popped first (3–8 entries).
+#[inline(always)]
+pub(crate) fn farthest_first<E: Copy>(
+    stack: &mut [MaybeUninit<E>],
+    base: usize,
+    sp: usize,
+    dist: impl Fn(&E) -> f32,
+) {
+    for i in base + 1..sp {
+        // SAFETY: the caller wrote entries base..sp.
+        let e = unsafe { stack[i].assume_init() };
+        let mut j = i;
+        while j > base && dist(unsafe { stack[j - 1].assume_init_ref() }) < dist(&e) {
+            stack[j] = stack[j - 1];
+            j -= 1;
+        }
+        stack[j].write(e);
+    }
+}
+
+/// One ray's traversal in progress (see [`WideBvh::step`]).
+#[derive(Clone, Copy)]
+pub(crate) struct Walk {
+    current: ChildRef,
+    sp: usize,
+    tmax: f32,
+    best: Option<(usize, f32, BaryTerms)>,
+    best_leaf: ChildRef,
+}
+
+impl Walk {
+    /// A walk of `ray` from the root.
+    #[inline(always)]
+    pub(crate) fn new(ray: &Ray) -> Self {
+        Walk {
+            current: ChildRef::node(0),
+            sp: 0,
+            tmax: ray.tmax,
+            best: None,
+            best_leaf: ChildRef::default(),
         }
     }
 }
@@ -800,6 +871,14 @@ impl Accel {
         match self {
             Accel::Wide(b) if b.has_packets() => Some(b),
             _ => None,
+        }
+    }
+
+    /// The wide BVH, if this is one.
+    pub(crate) fn wide(&self) -> Option<&WideBvh> {
+        match self {
+            Accel::Wide(b) => Some(b),
+            Accel::Bin(_) => None,
         }
     }
 

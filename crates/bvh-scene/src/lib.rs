@@ -137,7 +137,8 @@ pub use bvh::BvhLayout;
 pub use error::SceneError;
 pub use load::SUPPORTED_REQUIRED_EXTENSIONS;
 pub use scene::{
-    DEFAULT_CAMERA_YFOV, PACKET_LANES, Scene, default_camera, default_light, offset_ray_origin,
+    DEFAULT_CAMERA_YFOV, PACKET_LANES, STREAM_WALKS, Scene, default_camera, default_light,
+    offset_ray_origin,
 };
 pub use texture::srgb_to_linear;
 pub use types::{

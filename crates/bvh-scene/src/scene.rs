@@ -6,7 +6,9 @@ use std::time::Instant;
 use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 use obvhs::triangle::Triangle;
 
-use crate::bvh::{Accel, BvhLayout, Job, NodeTest, Primitives};
+use std::mem::MaybeUninit;
+
+use crate::bvh::{Accel, BvhLayout, Entry, Job, NodeRay, NodeTest, Primitives, Query, STACK, Walk};
 #[cfg(target_arch = "x86_64")]
 use crate::bvh::{PacketHit, PacketJob, WideBvh};
 use crate::load::{self, Geometry, TriRecord};
@@ -442,6 +444,21 @@ impl Scene {
         for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
             *hit = self.intersect(ray);
         }
+    }
+
+    /// [`Scene::intersect_primitive`] of each ray of `rays` into the same
+    /// position of `hits` (the shorter of the two sets the count): the same
+    /// hits, bit for bit. For many independent rays (a ray file, Embree's
+    /// `rtcIntersect1` on each): [`STREAM_WALKS`] single-ray traversals are
+    /// interleaved step by step (a node or a leaf each), so that while one
+    /// waits for a node or leaf to arrive from memory the other's work runs,
+    /// and their cache misses overlap; incoherent rays into a large mesh are
+    /// bound by that latency. Unlike [`Scene::intersect_packet`], the rays
+    /// do not share a walk, so incoherent ones lose nothing.
+    pub fn intersect_primitives(&self, rays: &[Ray], hits: &mut [Option<PrimitiveHit>]) {
+        let n = rays.len().min(hits.len());
+        self.accel
+            .dispatch(IntersectStream(self, &rays[..n], &mut hits[..n]));
     }
 
     /// [`Scene::occluded`] of each query of `rays` into the same position of
@@ -885,6 +902,106 @@ impl Job for Occluded<'_> {
         let r = scene.to_bvh(&ray);
         let sheared = ShearedRay::new(&r);
         accel.any::<T, _>(&r, &mut Tester::new(scene, &sheared))
+    }
+}
+
+/// Traversals [`Scene::intersect_primitives`] interleaves. Measured on the
+/// 10⁶-triangle sphere's random rays (`render rays`, see the README): 2.
+pub const STREAM_WALKS: usize = 4;
+
+/// [`Scene::intersect_primitives`].
+struct IntersectStream<'a>(&'a Scene, &'a [Ray], &'a mut [Option<PrimitiveHit>]);
+
+/// The rays of an interleaved stream, by walk: the index of the ray, its
+/// sheared form, its node-test constants and its walk (written in place when
+/// a walk takes its next ray).
+struct Walkers<R> {
+    index: [usize; STREAM_WALKS],
+    sheared: [ShearedRay; STREAM_WALKS],
+    node_ray: [R; STREAM_WALKS],
+    walk: [Walk; STREAM_WALKS],
+}
+
+impl Job for IntersectStream<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<T: NodeTest>(self, accel: &Accel) {
+        let IntersectStream(scene, rays, hits) = self;
+        let bvh = match accel.wide() {
+            Some(b) if !b.is_empty() && b.stack_len() <= STACK && !rays.is_empty() => b,
+            // The binary layout, an empty scene or a tree too deep for the
+            // on-stack stacks: ray by ray.
+            _ => {
+                for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+                    *hit = IntersectPrimitive(scene, ray).run::<T>(accel);
+                }
+                return;
+            }
+        };
+        let r0 = scene.to_bvh(&rays[0]);
+        let mut w = Walkers {
+            index: [0; STREAM_WALKS],
+            sheared: [ShearedRay::new(&r0); STREAM_WALKS],
+            node_ray: [T::prepare(&NodeRay::new(&r0)); STREAM_WALKS],
+            walk: [Walk::new(&r0); STREAM_WALKS],
+        };
+        #[inline(always)]
+        fn begin<T: NodeTest>(
+            w: &mut Walkers<T::Ray>,
+            k: usize,
+            scene: &Scene,
+            rays: &[Ray],
+            i: usize,
+        ) {
+            let ray = scene.to_bvh(&rays[i]);
+            w.index[k] = i;
+            w.sheared[k] = ShearedRay::new(&ray);
+            w.node_ray[k] = T::prepare(&NodeRay::new(&ray));
+            w.walk[k] = Walk::new(&ray);
+        }
+        let mut stacks = [[const { MaybeUninit::<Entry>::uninit() }; STACK]; STREAM_WALKS];
+        let mut next = 0;
+        // Bit k: walk k has a ray.
+        let mut live = 0u32;
+        for k in 0..STREAM_WALKS.min(rays.len()) {
+            begin::<T>(&mut w, k, scene, rays, k);
+            live |= 1 << k;
+            next += 1;
+        }
+        while live != 0 {
+            for (k, stack) in stacks.iter_mut().enumerate() {
+                if live & (1 << k) == 0 {
+                    continue;
+                }
+                let mut f = Tester::new(scene, &w.sheared[k]);
+                if bvh.step::<T, _>(
+                    Query::Closest,
+                    &mut w.walk[k],
+                    &w.node_ray[k],
+                    &mut f,
+                    stack,
+                ) {
+                    continue;
+                }
+                hits[w.index[k]] = bvh.finish(Query::Closest, &w.walk[k], &f).map(|found| {
+                    let b = found
+                        .bary
+                        .unwrap_or_else(|| w.sheared[k].barycentrics(&scene.slots[found.slot]));
+                    PrimitiveHit {
+                        t: found.t / scene.scale,
+                        barycentrics: b,
+                        primitive: scene.tri_of_slot(found.slot) as u32,
+                    }
+                });
+                if next < rays.len() {
+                    begin::<T>(&mut w, k, scene, rays, next);
+                    next += 1;
+                } else {
+                    live &= !(1 << k);
+                }
+            }
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 //! The packet queries (`Scene::intersect_packet`, `Scene::occluded_packet`)
-//! against the single-ray ones, bit for bit: every field of every hit, and
+//! and the interleaved stream (`Scene::intersect_primitives`) against the
+//! single-ray ones, bit for bit: every field of every hit, and
 //! every occlusion answer, for packets of every size, coherent (one origin,
 //! nearby directions: the paths of a pixel) and incoherent, rays aimed at
 //! shared edges and vertices (equal-distance ties between leaves), bounded
@@ -11,7 +12,7 @@ mod common;
 
 use std::path::Path;
 
-use bvh_scene::{BuildPreset, BvhLayout, Hit, LoadOptions, Ray, Scene, ShadowRay};
+use bvh_scene::{BuildPreset, BvhLayout, Hit, LoadOptions, Ray, STREAM_WALKS, Scene, ShadowRay};
 use common::{GltfBuilder, Rng};
 use glam::{Vec3, Vec3A};
 use serde_json::json;
@@ -154,7 +155,27 @@ fn bits(h: &Option<Hit>) -> String {
     format!("{h:?}")
 }
 
+/// `Scene::intersect_primitives` (interleaved walks) against
+/// `Scene::intersect_primitive` on all the rays of `batches` at once, and on
+/// streams shorter and longer than its walks.
+fn check_stream(scene: &Scene, rays: &[Ray], what: &str) {
+    for n in [0, 1, 3, STREAM_WALKS, STREAM_WALKS + 1, 1000, rays.len()] {
+        let rays = &rays[..n.min(rays.len())];
+        let mut hits = vec![None; rays.len()];
+        scene.intersect_primitives(rays, &mut hits);
+        for (r, h) in rays.iter().zip(&hits) {
+            assert_eq!(
+                format!("{h:?}"),
+                format!("{:?}", scene.intersect_primitive(r)),
+                "{what}: stream of {n}, ray {r:?}"
+            );
+        }
+    }
+}
+
 fn check(scene: &Scene, targets: &[Vec3], what: &str, seed: u64) -> (usize, usize) {
+    let all: Vec<Ray> = batches(scene, targets, seed).concat();
+    check_stream(scene, &all, what);
     let (mut hits, mut blocked) = (0, 0);
     let mut rng = Rng::new(seed ^ 0xabcd);
     let size = (Vec3::from(scene.bounds.max) - Vec3::from(scene.bounds.min)).length();

@@ -591,6 +591,23 @@ fn rays_traces_a_ray_file_into_hits() {
     );
     assert_eq!((t(1), id(1)), (f32::INFINITY, u32::MAX), "miss encoding");
 
+    // Every walk mode writes the same hits.
+    for walk in ["single", "interleaved", "auto"] {
+        let out = dir.join(format!("two-{walk}.hits"));
+        let o = render(&[
+            "rays",
+            path_str(&cornell),
+            "--rays",
+            path_str(&rays_path),
+            "--hits",
+            path_str(&out),
+            "--walk",
+            walk,
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        assert_eq!(std::fs::read(&out).expect("hits"), hits, "--walk {walk}");
+    }
+
     // A truncated ray file is a runtime error.
     std::fs::write(&rays_path, [0u8; 31]).expect("write");
     let o = render(&[

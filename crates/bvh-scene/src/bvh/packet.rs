@@ -32,7 +32,10 @@ use std::mem::MaybeUninit;
 use glam::Vec2;
 use obvhs::ray::Ray;
 
-use super::{Avx, AvxRay, ChildRef, Isa, NodeRay, NodeTest, Query, STACK, WideBvh, avx_node_lanes};
+use super::{
+    Avx, AvxRay, ChildRef, Isa, NodeRay, NodeTest, Query, STACK, WideBvh, avx_node_lanes,
+    farthest_first,
+};
 use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4};
 
 /// Rays in a packet: the lanes of an AVX register.
@@ -448,19 +451,7 @@ impl WideBvh {
                         sp += 1;
                     }
                     if query == Query::Closest {
-                        // Farthest first, so the nearest is popped first.
-                        for i in base + 1..sp {
-                            // SAFETY: entries base..sp were written just above.
-                            let e = unsafe { stack[i].assume_init() };
-                            let mut j = i;
-                            while j > base
-                                && unsafe { stack[j - 1].assume_init_ref() }.near < e.near
-                            {
-                                stack[j] = stack[j - 1];
-                                j -= 1;
-                            }
-                            stack[j].write(e);
-                        }
+                        farthest_first(stack, base, sp, |e| e.near);
                     }
                 }
             } else {

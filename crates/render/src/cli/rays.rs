@@ -1,9 +1,11 @@
 //! `render rays SCENE --rays FILE.rays --hits OUT.hits`: traces a ray file with
 //! the project's BVH, for timing against Embree on identical rays
 //! (`../shared/peers/README.md`). Only the tracing is timed, after the build:
-//! the clock covers `Scene::intersect_primitive` on every ray (the query
-//! Embree's `rtcIntersect1` answers: distance and primitive, in the engine's
-//! own numbering), and stops before the hits are renumbered to the soup's
+//! the clock covers the closest-hit query of every ray (the query Embree's
+//! `rtcIntersect1` answers: distance and primitive, in the engine's own
+//! numbering; by default two rays' traversals interleaved per thread,
+//! `Scene::intersect_primitives`, or one ray at a time with `--walk single`,
+//! `Scene::intersect_primitive`: the same hits), and stops before the hits are renumbered to the soup's
 //! triangle order of the file format (`Scene::source_triangle`, one table
 //! read per hit: ≈ 4 % of the time of the 10⁶-triangle sphere's random rays,
 //! whose reads of the 4 MiB table miss the cache) and written.
@@ -16,7 +18,7 @@ use bvh_scene::{Ray, Scene};
 use glam::Vec3A;
 use rayon::prelude::*;
 
-use super::args::RaysArgs;
+use super::args::{RaysArgs, WalkArg};
 use super::exit::{Exit, Failure, require_readable};
 
 /// float32 [8] per ray: origin xyz, direction xyz, tnear, tfar.
@@ -41,10 +43,11 @@ pub fn run(args: &RaysArgs) -> Result<Exit, Failure> {
     let cpu_start = process_cpu_ns();
     let start = Instant::now();
     let hits: Vec<(f32, u32)> = pool.install(|| {
-        rays.par_iter()
-            .with_min_len(1024)
-            .map(|ray| trace(&scene, ray))
-            .collect()
+        let mut hits = vec![(f32::INFINITY, MISS); rays.len()];
+        rays.par_chunks(CHUNK)
+            .zip(hits.par_chunks_mut(CHUNK))
+            .for_each(|(r, h)| trace(&scene, args.walk, r, h));
+        hits
     });
     let seconds = start.elapsed().as_secs_f64();
     let cpu_seconds = cpu_start
@@ -96,11 +99,59 @@ fn process_cpu_ns() -> Option<u64> {
     Some(total)
 }
 
-/// Closest hit as (t, primitive id in the BVH's order), or Embree's miss.
-fn trace(scene: &Scene, ray: &Ray) -> (f32, u32) {
-    match scene.intersect_primitive(ray) {
-        Some(hit) => (hit.t, hit.primitive),
-        None => (f32::INFINITY, MISS),
+/// Rays per parallel work item.
+const CHUNK: usize = 1024;
+
+/// `--walk auto`: the mean cosine between consecutive directions at or
+/// above which a chunk is traced one ray at a time. Camera rays of
+/// neighbouring pixels agree to ~10⁻³ rad (cosine ≈ 1); uniformly random
+/// directions average 0, cosine-weighted bounces off neighbouring points
+/// ≈ 0.5.
+const COHERENT: f32 = 0.9;
+
+/// `--walk auto`: scenes whose BVH, triangles and shading data take fewer
+/// bytes (2× a 2 MiB L2) stay in cache, so that there is no latency for
+/// interleaving to hide, only its overhead (Cornell box random rays: −25 %
+/// interleaved).
+const CACHE_RESIDENT: usize = 4 << 20;
+
+/// Mean cosine of the angle between consecutive rays' directions (1 for
+/// fewer than two rays; zero directions count as 0).
+fn mean_cosine(rays: &[Ray]) -> f32 {
+    if rays.len() < 2 {
+        return 1.0;
+    }
+    let sum: f32 = rays
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (w[0].direction, w[1].direction);
+            let n = (a.length_squared() * b.length_squared()).sqrt();
+            if n > 0.0 { a.dot(b) / n } else { 0.0 }
+        })
+        .sum();
+    sum / (rays.len() - 1) as f32
+}
+
+/// Closest hits of `rays` into `out` as (t, primitive id in the BVH's
+/// order), or Embree's miss.
+fn trace(scene: &Scene, walk: WalkArg, rays: &[Ray], out: &mut [(f32, u32)]) {
+    let mut hits = [None; CHUNK];
+    let hits = &mut hits[..rays.len().min(CHUNK)];
+    let interleave = match walk {
+        WalkArg::Interleaved => true,
+        WalkArg::Single => false,
+        WalkArg::Auto => scene.stats.memory_bytes >= CACHE_RESIDENT && mean_cosine(rays) < COHERENT,
+    };
+    match interleave {
+        true => scene.intersect_primitives(rays, hits),
+        false => {
+            for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+                *hit = scene.intersect_primitive(ray);
+            }
+        }
+    }
+    for (o, h) in out.iter_mut().zip(hits.iter()) {
+        *o = h.map_or((f32::INFINITY, MISS), |h| (h.t, h.primitive));
     }
 }
 
