@@ -144,7 +144,7 @@ use crate::BuildPreset;
 
 mod ploc;
 
-pub(crate) use convert::{Children, Converted};
+pub(crate) use convert::{Child, Wide};
 
 /// The obvhs presets, except `Medium` (the default): obvhs' `medium_build` with
 /// PLOC search distance 6 instead of 14 and distance 1 for the first 5 merge
@@ -268,16 +268,16 @@ fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) 
 /// (callgrind), so the gain is fewer cache misses in a smaller tree.
 const MAX_LEAF: u32 = 4;
 
-/// The CWBVH (Ylitie et al. 2017) of `triangles`, leaves of at most
-/// [`MAX_LEAF`] primitives.
-pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> Converted {
+/// The wide BVH (a CWBVH, Ylitie et al. 2017, with exact boxes: see `bvh.rs`)
+/// of `triangles`, leaves of at most [`MAX_LEAF`] primitives.
+pub(crate) fn wide(triangles: &[Triangle], preset: BuildPreset) -> Wide {
     let config = params(preset);
     let bvh2 = ploc_bvh2(triangles, &config);
-    convert::bvh2_to_cwbvh(
+    convert::bvh2_to_wide(
         &bvh2,
+        triangles,
         config.max_prims_per_leaf.clamp(1, MAX_LEAF),
         convert::LeafCost::PACKET,
-        convert::Emission::Wide,
     )
 }
 
@@ -307,6 +307,7 @@ mod tests {
     use glam::Vec3A;
     use obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh;
 
+    use super::convert::cwbvh::{self, Converted, Emission, PRIM_COST};
     use super::*;
 
     /// A bumpy grid of 2·n² triangles plus `soup` random ones (fixed LCG seed):
@@ -357,7 +358,7 @@ mod tests {
     /// slots are empty: they are the boxes the quantization rounded outward.
     /// The leaf ranges of [`Children::leaves`] are the CWBVH's own (its count
     /// saturating at 3).
-    fn exact_boxes_inside_quantized(c: &convert::Converted) {
+    fn exact_boxes_inside_quantized(c: &Converted) {
         assert_eq!(c.children.len(), c.cwbvh.nodes.len());
         for (n, children) in c.cwbvh.nodes.iter().zip(&c.children) {
             let (p, e) = (n.p, n.compute_extent());
@@ -403,11 +404,11 @@ mod tests {
             for preset in [BuildPreset::Fastest, BuildPreset::Medium, BuildPreset::Slow] {
                 let bvh2 = ploc_bvh2(&tris, &params(preset));
                 for max_prims in 1..=3 {
-                    let converted = convert::bvh2_to_cwbvh(
+                    let converted = cwbvh::bvh2_to_cwbvh(
                         &bvh2,
                         max_prims,
-                        convert::LeafCost::PerPrimitive(convert::PRIM_COST),
-                        convert::Emission::Cwbvh,
+                        convert::LeafCost::PerPrimitive(PRIM_COST),
+                        Emission::Cwbvh,
                     );
                     exact_boxes_inside_quantized(&converted);
                     let ours = converted.cwbvh;
@@ -421,44 +422,133 @@ mod tests {
                 }
             }
         }
-        let empty = convert::bvh2_to_cwbvh(
+        let empty = cwbvh::bvh2_to_cwbvh(
             &Bvh2::default(),
             3,
             convert::LeafCost::PACKET,
-            convert::Emission::Wide,
+            Emission::Wide,
         );
         assert!(empty.cwbvh.nodes.is_empty() && empty.cwbvh.primitive_indices.is_empty());
         assert!(empty.children.is_empty());
     }
 
-    /// Leaves of 4 (beyond the CWBVH's 3-bit count): the leaf ranges of
-    /// [`Children::leaves`] tile `primitive_indices` exactly, in order, every
-    /// triangle once, each leaf inside its box; and leaves of 4 do occur.
+    /// The wide layout, emitted in place from the counts of the bottom-up
+    /// pass, is the tree of the CWBVH emission (itself obvhs' tree but for the
+    /// child order and quantization, `matches_obvhs_converter`): the same nodes
+    /// at the same indices, the same exact child boxes, the same inner
+    /// children, the same slots (`prims`) and leaves; every leaf referenced
+    /// once; the slot triangles those of `prims`. On meshes big enough for the
+    /// emission to fork, with and without pre-splits, every leaf size, and on
+    /// the degenerate sizes 0–3.
+    #[test]
+    fn wide_emission_is_the_cwbvh_emission() {
+        for tris in [
+            mesh(90, 3000),
+            mesh(1, 1),
+            mesh(0, 1),
+            mesh(0, 3),
+            Vec::new(),
+        ] {
+            for preset in [BuildPreset::Fastest, BuildPreset::Medium, BuildPreset::Slow] {
+                let bvh2 = ploc_bvh2(&tris, &params(preset));
+                for max_prims in 1..=MAX_LEAF {
+                    let what = format!("{} tris, {preset:?}, ≤ {max_prims}", tris.len());
+                    let leaf_cost = convert::LeafCost::PACKET;
+                    let wide = convert::bvh2_to_wide(&bvh2, &tris, max_prims, leaf_cost);
+                    let c = cwbvh::bvh2_to_cwbvh(&bvh2, max_prims, leaf_cost, Emission::Wide);
+                    same_as_cwbvh(&wide, &c, &tris, &what);
+                }
+            }
+        }
+    }
+
+    fn same_as_cwbvh(wide: &Wide, c: &Converted, tris: &[Triangle], what: &str) {
+        assert_eq!(wide.prims, c.cwbvh.primitive_indices, "{what}: slots");
+        assert_eq!(wide.nodes.len(), c.cwbvh.nodes.len(), "{what}: nodes");
+        let (mut singles, mut packets) = (0, 0);
+        let mut depth = vec![0; wide.nodes.len()];
+        depth.first_mut().map(|d| *d = 1);
+        for (j, (n, children)) in c.cwbvh.nodes.iter().zip(&c.children).enumerate() {
+            for k in 0..8 {
+                let (lo, hi, child) = wide.nodes[j].child(k);
+                let (offset, count) = children.leaves[k];
+                let first = n.primitive_base_idx + offset as u32;
+                match child {
+                    Child::Empty => {
+                        assert!(n.is_child_empty(k), "{what}: node {j} child {k}");
+                        continue;
+                    }
+                    Child::Node(i) => {
+                        assert!(!n.is_leaf(k) && !n.is_child_empty(k), "{what}");
+                        assert_eq!(i, n.child_node_index(k), "{what}: node {j} child {k}");
+                        depth[i as usize] = depth[j] + 1;
+                    }
+                    Child::Single(i) => {
+                        assert_eq!(count, 1, "{what}: node {j} child {k}");
+                        assert_eq!(wide.singles[i as usize].first, first, "{what}");
+                        singles += 1;
+                    }
+                    Child::Packet(i) => {
+                        let p = &wide.packets[i as usize];
+                        assert_eq!((p.first, p.count), (first, count as u32), "{what}");
+                        packets += 1;
+                    }
+                }
+                let b = &children.boxes[k];
+                assert_eq!(lo.map(f32::to_bits), b.min.to_array().map(f32::to_bits));
+                assert_eq!(hi.map(f32::to_bits), b.max.to_array().map(f32::to_bits));
+            }
+        }
+        // Each leaf once: as many references as leaves, each to its own
+        // (consecutive leaves start at increasing slots).
+        assert_eq!((singles, packets), (wide.singles.len(), wide.packets.len()));
+        assert!(wide.singles.windows(2).all(|w| w[0].first < w[1].first));
+        assert!(wide.packets.windows(2).all(|w| w[0].first < w[1].first));
+        assert_eq!(
+            wide.depth,
+            depth.iter().copied().max().unwrap_or(1),
+            "{what}"
+        );
+        for (slot, &p) in wide.slots.iter().zip(&wide.prims) {
+            let t = &tris[p as usize];
+            let expected = crate::triangle::SoaTriangle::new([t.v0, t.v1, t.v2]);
+            assert_eq!(format!("{slot:?}"), format!("{expected:?}"), "{what}");
+        }
+        assert_eq!(wide.slots.len(), wide.prims.len());
+        for s in &wide.singles {
+            let expected = &wide.slots[s.first as usize];
+            assert_eq!(format!("{:?}", s.tri), format!("{expected:?}"), "{what}");
+        }
+        for p in &wide.packets {
+            let (first, count) = (p.first as usize, p.count as usize);
+            let expected = crate::triangle::Tri4::new(&wide.slots[first..first + count], p.first);
+            assert_eq!(format!("{p:?}"), format!("{expected:?}"), "{what}");
+        }
+    }
+
+    /// Leaves of 4 (beyond the CWBVH's 3-bit count): the leaves' slot ranges
+    /// tile the slots exactly, in order, every triangle once, each leaf inside
+    /// its box; and leaves of 4 do occur.
     #[test]
     fn leaves_of_four_tile_the_primitives() {
         let tris = mesh(90, 3000);
-        let bvh2 = ploc_bvh2(&tris, &params(BuildPreset::Medium));
-        let c = convert::bvh2_to_cwbvh(
-            &bvh2,
-            MAX_LEAF,
-            convert::LeafCost::PACKET,
-            convert::Emission::Cwbvh,
-        );
-        exact_boxes_inside_quantized(&c);
+        let w = wide(&tris, BuildPreset::Medium);
         let mut ranges = Vec::new();
-        for (n, children) in c.cwbvh.nodes.iter().zip(&c.children) {
-            for (k, &(offset, count)) in children.leaves.iter().enumerate() {
-                if count == 0 {
-                    continue;
-                }
-                assert!(count as u32 <= MAX_LEAF);
-                let first = (n.primitive_base_idx + offset as u32) as usize;
-                let b = &children.boxes[k];
-                for &i in &c.cwbvh.primitive_indices[first..first + count as usize] {
+        for n in &w.nodes {
+            for k in 0..8 {
+                let (lo, hi, child) = n.child(k);
+                let (first, count) = match child {
+                    Child::Empty | Child::Node(_) => continue,
+                    Child::Single(i) => (w.singles[i as usize].first, 1),
+                    Child::Packet(i) => (w.packets[i as usize].first, w.packets[i as usize].count),
+                };
+                assert!((1..=MAX_LEAF).contains(&count));
+                let (lo, hi) = (Vec3A::from(lo), Vec3A::from(hi));
+                for &i in &w.prims[first as usize..(first + count) as usize] {
                     let t = tris[i as usize].aabb();
-                    assert!(b.min.cmple(t.min).all() && t.max.cmple(b.max).all());
+                    assert!(lo.cmple(t.min).all() && t.max.cmple(hi).all());
                 }
-                ranges.push((first, count as usize));
+                ranges.push((first as usize, count as usize));
             }
         }
         ranges.sort_unstable();
@@ -468,7 +558,7 @@ mod tests {
             next += count;
         }
         assert_eq!(next, tris.len());
-        let mut seen = c.cwbvh.primitive_indices.clone();
+        let mut seen = w.prims.clone();
         seen.sort_unstable();
         assert!(seen.iter().copied().eq(0..tris.len() as u32));
         assert!(ranges.iter().any(|&(_, n)| n == 4), "no leaf of 4");
@@ -484,51 +574,67 @@ mod ploc_tests {
     use super::tests::mesh;
     use super::*;
 
-    /// The CWBVH's SAH of the module doc: (N, T) = (Σ internal child box half
-    /// areas, Σ leaf child half area × primitives), both over the root's.
-    fn sah(c: &Converted) -> (f64, f64) {
-        let root = c.cwbvh.total_aabb.half_area() as f64;
+    /// The wide BVH's SAH of the module doc: (N, T) = (Σ internal child box
+    /// half areas, Σ leaf child half area × primitives), both over the root's.
+    fn sah(w: &Wide) -> (f64, f64) {
+        let half_area = |lo: [f32; 3], hi: [f32; 3]| {
+            Aabb::new(Vec3A::from(lo), Vec3A::from(hi)).half_area() as f64
+        };
+        let mut root = Aabb::empty();
+        for k in 0..8 {
+            if let (lo, hi, Child::Node(_) | Child::Single(_) | Child::Packet(_)) =
+                w.nodes[0].child(k)
+            {
+                root = root.union(&Aabb::new(Vec3A::from(lo), Vec3A::from(hi)));
+            }
+        }
         let (mut n, mut t) = (0.0, 0.0);
-        for (node, children) in c.cwbvh.nodes.iter().zip(&c.children) {
+        for node in &w.nodes {
             for k in 0..8 {
-                if node.is_child_empty(k) {
-                    continue;
-                }
-                let a = children.boxes[k].half_area() as f64;
-                match children.leaves[k] {
-                    (_, 0) => n += a,
-                    (_, count) => t += a * count as f64,
+                let (lo, hi, child) = node.child(k);
+                match child {
+                    Child::Empty => {}
+                    Child::Node(_) => n += half_area(lo, hi),
+                    Child::Single(_) => t += half_area(lo, hi),
+                    Child::Packet(i) => t += half_area(lo, hi) * w.packets[i as usize].count as f64,
                 }
             }
         }
+        let root = root.half_area() as f64;
         (n / root, t / root)
     }
 
-    fn cwbvh_with(tris: &[Triangle], preset: BuildPreset, which: Ploc) -> Converted {
+    fn wide_with(tris: &[Triangle], preset: BuildPreset, which: Ploc) -> Wide {
         let config = params(preset);
-        convert::bvh2_to_cwbvh(
+        convert::bvh2_to_wide(
             &ploc_bvh2_with(tris, &config, which),
+            tris,
             config.max_prims_per_leaf.clamp(1, MAX_LEAF),
             convert::LeafCost::PACKET,
-            convert::Emission::Wide,
         )
     }
 
-    fn same(a: &Converted, b: &Converted, what: &str) {
-        assert!(a.cwbvh.nodes == b.cwbvh.nodes, "{what}: nodes differ");
-        assert_eq!(
-            a.cwbvh.primitive_indices, b.cwbvh.primitive_indices,
-            "{what}"
-        );
-        assert_eq!(a.children.len(), b.children.len(), "{what}");
-        for (x, y) in a.children.iter().zip(&b.children) {
-            assert_eq!(x.leaves, y.leaves, "{what}");
-            assert!(x.boxes == y.boxes, "{what}: child boxes differ");
-        }
+    /// `a` and `b` are the same wide BVH, bit for bit.
+    fn same(a: &Wide, b: &Wide, what: &str) {
+        let bits = |w: &Wide| {
+            let nodes: Vec<_> = w
+                .nodes
+                .iter()
+                .flat_map(|n| (0..8).map(|k| n.child(k)))
+                .map(|(lo, hi, child)| (lo.map(f32::to_bits), hi.map(f32::to_bits), child))
+                .collect();
+            nodes
+        };
+        assert!(bits(a) == bits(b), "{what}: nodes differ");
+        assert_eq!(a.prims, b.prims, "{what}");
+        assert_eq!(a.depth, b.depth, "{what}");
+        // The leaves and slots hold f32s only, printed exactly by Debug.
+        let text = |w: &Wide| format!("{:?} {:?} {:?}", w.singles, w.packets, w.slots);
+        assert!(text(a) == text(b), "{what}: leaves or slots differ");
     }
 
     /// The whole build (our PLOC, obvhs' reinsertion, our conversion) gives the
-    /// same CWBVH, bit for bit, with 1 and 3 rayon threads (the renderer
+    /// same wide BVH, bit for bit, with 1 and 3 rayon threads (the renderer
     /// promises the same image for any thread count), and the same as with
     /// obvhs' PLOC: hence the same SAH (printed for the module doc). 220 k
     /// triangles: every parallel path of the builder forks.
@@ -541,8 +647,8 @@ mod ploc_tests {
                 .build()
                 .unwrap()
         };
-        let one = pool(1).install(|| cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours));
-        let three = pool(3).install(|| cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours));
+        let one = pool(1).install(|| wide_with(&tris, BuildPreset::Medium, Ploc::Ours));
+        let three = pool(3).install(|| wide_with(&tris, BuildPreset::Medium, Ploc::Ours));
         same(&one, &three, "1 vs 3 threads");
         let bvh2_one = pool(1).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)));
         let bvh2_three = pool(3).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)));
@@ -555,8 +661,8 @@ mod ploc_tests {
             );
         }
         for preset in [BuildPreset::Fastest, BuildPreset::Fast, BuildPreset::Medium] {
-            let theirs = cwbvh_with(&tris, preset, Ploc::Obvhs);
-            let ours = cwbvh_with(&tris, preset, Ploc::Ours);
+            let theirs = wide_with(&tris, preset, Ploc::Obvhs);
+            let ours = wide_with(&tris, preset, Ploc::Ours);
             same(&ours, &theirs, &format!("{preset:?}: ours vs obvhs' PLOC"));
             eprintln!("{preset:?} mesh(300, 40000): (N, T) = {:?}", sah(&ours));
         }
@@ -590,8 +696,8 @@ mod ploc_tests {
                 }
             })
             .collect();
-        let ours = cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours);
-        let theirs = cwbvh_with(&tris, BuildPreset::Medium, Ploc::Obvhs);
+        let ours = wide_with(&tris, BuildPreset::Medium, Ploc::Ours);
+        let theirs = wide_with(&tris, BuildPreset::Medium, Ploc::Obvhs);
         same(&ours, &theirs, "bunny");
         eprintln!("Medium bunny: (N, T) = {:?}", sah(&ours));
     }

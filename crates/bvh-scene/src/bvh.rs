@@ -7,14 +7,11 @@ use std::mem::MaybeUninit;
 use glam::{Vec2, Vec4};
 use obvhs::{
     bvh2::Bvh2,
-    cwbvh::{CwBvh, node::CwBvhNode},
     ray::{Ray, RayHit},
     triangle::Triangle,
 };
 
-use rayon::iter::{
-    IndexedParallelIterator, IntoParallelRefIterator, ParallelExtend, ParallelIterator,
-};
+use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::{
     BuildPreset, build,
@@ -110,38 +107,53 @@ pub(crate) trait Primitives {
 }
 
 impl WideNode {
-    /// The node of `n` with the child boxes of `info` (the exact boxes of the
-    /// BVH2 nodes the CWBVH's children came from, not its 8-bit quantized ones: those
-    /// are up to two grid steps wider per side, and every extra ray they let in
-    /// costs a node or leaf visit); its leaf children refer to the [`Single`]s
-    /// from index `single` and the packets from index `packet` on, in slot
-    /// order.
-    fn from_cwbvh(n: &CwBvhNode, info: &build::Children, mut single: u32, mut packet: u32) -> Self {
+    /// The node with children `children`, child `c` in box `boxes[c]` (the
+    /// exact box of the BVH2 node it came from, not a CWBVH's 8-bit quantized
+    /// one: those are up to two grid steps wider per side, and every extra ray
+    /// they let in costs a node or leaf visit); the boxes of empty children are
+    /// not read.
+    pub(crate) fn new(boxes: &[obvhs::aabb::Aabb; 8], children: &[build::Child; 8]) -> Self {
+        let empty = |c: usize| children[c] == build::Child::Empty;
         // Row 2a: the minima along axis a, row 2a + 1 the maxima.
         let planes = std::array::from_fn(|row| {
             let (a, max) = (row / 2, row % 2 == 1);
-            std::array::from_fn(|c| match (n.is_child_empty(c), max) {
+            std::array::from_fn(|c| match (empty(c), max) {
                 // Empty slot: an inverted box, never entered.
                 (true, false) => f32::INFINITY,
                 (true, true) => f32::NEG_INFINITY,
-                (false, false) => info.boxes[c].min[a],
-                (false, true) => info.boxes[c].max[a],
+                (false, false) => boxes[c].min[a],
+                (false, true) => boxes[c].max[a],
             })
         });
-        let children = std::array::from_fn(|c| {
-            if n.is_child_empty(c) {
-                ChildRef::default()
-            } else if info.leaves[c].1 == 1 {
-                single += 1;
-                ChildRef::single(single - 1)
-            } else if info.leaves[c].1 > 1 {
-                packet += 1;
-                ChildRef::packet(packet - 1)
-            } else {
-                ChildRef::node(n.child_node_index(c))
-            }
+        let children = children.map(|c| match c {
+            build::Child::Empty => ChildRef::default(),
+            build::Child::Node(i) => ChildRef::node(i),
+            build::Child::Single(i) => ChildRef::single(i),
+            build::Child::Packet(i) => ChildRef::packet(i),
         });
         WideNode { planes, children }
+    }
+
+    /// Child `c`: its box (min, max; inverted when empty) and what it is, as
+    /// given to [`WideNode::new`].
+    #[cfg(test)]
+    pub(crate) fn child(&self, c: usize) -> ([f32; 3], [f32; 3], build::Child) {
+        let p = &self.planes;
+        let r = self.children[c];
+        let child = if r == ChildRef::default() && p[0][c] > p[1][c] {
+            build::Child::Empty
+        } else if !r.is_leaf() {
+            build::Child::Node(r.0)
+        } else if r.is_single() {
+            build::Child::Single(r.leaf_index() as u32)
+        } else {
+            build::Child::Packet(r.leaf_index() as u32)
+        };
+        (
+            [p[0][c], p[2][c], p[4][c]],
+            [p[1][c], p[3][c], p[5][c]],
+            child,
+        )
     }
 }
 
@@ -346,7 +358,7 @@ struct Leaves {
 /// the kernel ignores it (THP disabled, `never`), and buffers below 4 MiB are
 /// left alone. Call before the buffer is written, so its pages are faulted in
 /// huge.
-fn advise_huge_pages<T>(v: &Vec<T>) {
+pub(crate) fn advise_huge_pages<T>(v: &Vec<T>) {
     #[cfg(target_os = "linux")]
     {
         let bytes = v.capacity() * size_of::<T>();
@@ -426,73 +438,6 @@ pub(crate) struct WideBvh {
 }
 
 impl WideBvh {
-    /// `slots`: the triangle of each of `bvh`'s primitive slots.
-    fn from_cwbvh(bvh: &CwBvh, children: &[build::Children], slots: &[SoaTriangle]) -> Self {
-        // The leaves in node order, children in slot order: each node's first
-        // single and first packet, and each leaf's primitives.
-        let mut bases = Vec::with_capacity(children.len());
-        let (mut single_at, mut packet_at) = (Vec::new(), Vec::new());
-        for (n, c) in bvh.nodes.iter().zip(children) {
-            bases.push((single_at.len() as u32, packet_at.len() as u32));
-            for &(offset, count) in &c.leaves {
-                let first = n.primitive_base_idx as usize + offset as usize;
-                match count {
-                    0 => {}
-                    1 => single_at.push(first),
-                    _ => packet_at.push((first, count as usize)),
-                }
-            }
-        }
-        // Allocated at their final sizes and advised before they are written
-        // (in parallel, in place), so that their pages are faulted in huge.
-        let mut leaves = Leaves {
-            singles: Vec::with_capacity(single_at.len()),
-            packets: Vec::with_capacity(packet_at.len()),
-        };
-        let mut nodes = Vec::with_capacity(bvh.nodes.len());
-        advise_huge_pages(&nodes);
-        advise_huge_pages(&leaves.singles);
-        advise_huge_pages(&leaves.packets);
-        leaves
-            .singles
-            .par_extend(single_at.par_iter().map(|&first| Single {
-                first: first as u32,
-                tri: slots[first],
-            }));
-        leaves.packets.par_extend(
-            packet_at
-                .par_iter()
-                .map(|&(first, count)| Tri4::new(&slots[first..first + count], first as u32)),
-        );
-        nodes.par_extend(
-            bvh.nodes
-                .par_iter()
-                .zip(children)
-                .zip(&bases)
-                .map(|((n, c), &(single, packet))| WideNode::from_cwbvh(n, c, single, packet)),
-        );
-        // Depth by a walk from the root (children have larger indices than
-        // their parents in obvhs' layout, but the walk does not rely on it).
-        let mut depth = 0usize;
-        let mut todo = vec![(0u32, 1usize)];
-        while let Some((i, d)) = todo.pop() {
-            depth = depth.max(d);
-            if let Some(n) = nodes.get(i as usize) {
-                for c in n.children {
-                    if c != ChildRef::default() && !c.is_leaf() {
-                        todo.push((c.0, d + 1));
-                    }
-                }
-            }
-        }
-        WideBvh {
-            nodes,
-            leaves,
-            stack_len: 7 * depth + 1,
-            isa: Isa::detect(),
-        }
-    }
-
     /// Closest hit with the detected node test (the tests switch `isa`).
     #[cfg(test)]
     fn closest<P: Primitives>(&self, ray: &Ray, p: &mut P) -> Option<(usize, f32)> {
@@ -729,33 +674,38 @@ impl Accel {
         layout: BvhLayout,
     ) -> (Accel, Vec<u32>, Vec<SoaTriangle>, Duration) {
         let start = Instant::now();
-        let slots_of = |indices: &[u32]| -> Vec<SoaTriangle> {
-            indices
-                .par_iter()
-                .map(|&i| {
-                    let t = &triangles[i as usize];
-                    SoaTriangle::new([t.v0, t.v1, t.v2])
-                })
-                .collect()
-        };
         let (accel, indices, slots) = match layout {
             // Leaf references address 2³⁰ leaves of each kind: beyond that, the
             // binary layout.
             BvhLayout::Cwbvh if triangles.len() < ChildRef::MAX_LEAVES / 2 => {
-                let build::Converted {
-                    cwbvh: cw,
-                    children,
-                } = build::cwbvh(triangles, preset);
-                let slots = slots_of(&cw.primitive_indices);
-                let wide = WideBvh::from_cwbvh(&cw, &children, &slots);
-                (Accel::Wide(wide), cw.primitive_indices, slots)
+                let build::Wide {
+                    nodes,
+                    singles,
+                    packets,
+                    prims,
+                    slots,
+                    depth,
+                } = build::wide(triangles, preset);
+                let wide = WideBvh {
+                    nodes,
+                    leaves: Leaves { singles, packets },
+                    stack_len: 7 * depth + 1,
+                    isa: Isa::detect(),
+                };
+                (Accel::Wide(wide), prims, slots)
             }
             BvhLayout::Cwbvh | BvhLayout::Bvh2 => {
                 let mut bvh2 = build::bvh2(triangles, preset);
                 // Traversal passes slots (indices into primitive_indices): the
                 // caller lays its primitives out in this order, the mapping goes.
                 let indices = std::mem::take(&mut bvh2.primitive_indices);
-                let slots = slots_of(&indices);
+                let slots = indices
+                    .par_iter()
+                    .map(|&i| {
+                        let t = &triangles[i as usize];
+                        SoaTriangle::new([t.v0, t.v1, t.v2])
+                    })
+                    .collect();
                 (Accel::Bin(bvh2), indices, slots)
             }
         };

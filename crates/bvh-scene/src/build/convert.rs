@@ -1,42 +1,56 @@
-//! BVH2 → CWBVH conversion: the dynamic program and the child ordering of
-//! Ylitie et al. 2017 (§4.1, "Wide BVH construction"; cost model and greedy
-//! octant assignment as in obvhs' `Bvh2Converter`, after J. van Bergen's
-//! GPU-Raytracer), producing the same nodes, bit for bit, as obvhs'
-//! `bvh2_to_cwbvh` (the test `matches_obvhs_converter` checks it). Differences:
-//! the per-node cost table lives on the stack of the bottom-up recursion and only
-//! the 7 decisions (kind + split, one byte each) are kept per BVH2 node (8 bytes
-//! instead of obvhs' 56: 16 MB instead of 117 MB of fresh pages for 10⁶
-//! triangles); the bottom-up pass and the top levels of the top-down emission run
-//! in parallel (rayon), each subtree emitted into its own arrays and spliced.
+//! BVH2 → wide BVH conversion: the dynamic program of Ylitie et al. 2017 (§4.1,
+//! "Wide BVH construction"; cost model as in obvhs' `Bvh2Converter`, after J.
+//! van Bergen's GPU-Raytracer), then the emission of the wide layout of
+//! `bvh.rs` ([`WideNode`]s, leaves, slot triangles) straight from the BVH2 and
+//! the program's decisions.
+//!
+//! The bottom-up pass keeps the per-node cost table on the stack of its
+//! recursion and only the 7 decisions (kind + split, one byte each) per BVH2
+//! node (8 bytes instead of obvhs' 56: 16 MB instead of 117 MB of fresh pages
+//! for 10⁶ triangles). It also counts what each choice would emit (wide nodes,
+//! one-triangle leaves, packets), so the emission knows, before it writes a
+//! subtree, where in the final arrays that subtree goes: the top levels fork
+//! (rayon) into disjoint parts of arrays allocated once at their final sizes,
+//! and every node, leaf and slot is written once, in place. The layout is
+//! obvhs' depth-first one (a node's internal children contiguous, allocated when
+//! the node is emitted), whatever the thread count.
+//!
+//! The tests check the emission against [`cwbvh`], the emission into obvhs'
+//! `CwBvh` format, which itself reproduces obvhs' `bvh2_to_cwbvh` bit for bit.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{
+    Mutex, PoisonError,
+    atomic::{AtomicU64, Ordering},
+};
 
-#[cfg(test)]
-use glam::UVec3;
 use glam::Vec3A;
 use obvhs::{
     aabb::Aabb,
     bvh2::{Bvh2, node::Bvh2Node},
-    cwbvh::{CwBvh, node::CwBvhNode},
+    triangle::Triangle,
 };
-use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
+use rayon::iter::{IntoParallelIterator, ParallelExtend, ParallelIterator};
 
-/// Cost of a primitive relative to a node, as in obvhs.
+use super::MAX_LEAF;
+use crate::{
+    bvh::{WideNode, advise_huge_pages, prefetch},
+    triangle::{Single, SoaTriangle, Tri4},
+};
+
 #[cfg(test)]
-pub(crate) const PRIM_COST: f32 = 0.3;
-/// 1/255: 8-bit child box quantization.
-#[cfg(test)]
-const DENOM: f32 = 1.0 / 255.0;
+pub(super) mod cwbvh;
+
 const LEAF: u8 = 0;
 const INTERNAL: u8 = 1;
 const DISTRIBUTE: u8 = 2;
 /// "No split found" (obvhs' `INVALID`), stored in 3 bits.
 const NONE: u8 = 7;
-/// Recursion depths below which the two passes fork (2¹⁰ tasks bottom-up, up to
-/// 8² subtrees top-down): enough for work stealing on any core count here,
-/// few enough that the fork/splice overhead stays negligible.
-const PAR_DEPTH_COST: u32 = 10;
-const PAR_DEPTH_EMIT: u32 = 2;
+/// BVH2 depth above which the bottom-up pass forks (2¹⁰ tasks) and records what
+/// each subtree emits; the emission forks where those records reach (the top
+/// three or so wide levels, up to a few hundred subtrees): enough for work
+/// stealing on any core count here, few enough that forking costs nothing
+/// measurable.
+const PAR_DEPTH: u32 = 10;
 
 fn pack(kind: u8, left: u8, right: u8) -> u8 {
     kind | (left.min(NONE) << 2) | (right.min(NONE) << 5)
@@ -50,52 +64,10 @@ fn left(d: u8) -> usize {
 fn right(d: u8) -> usize {
     (d >> 5) as usize
 }
-
-struct Converter<'a> {
-    nodes: &'a [Bvh2Node],
-    primitive_indices: &'a [u32],
-    /// 7 decisions per BVH2 node, one byte each. Atomics only so that the
-    /// parallel recursion can write disjoint entries safely (relaxed: the
-    /// fork/join orders them).
-    decisions: Vec<AtomicU64>,
-    max_prims: u32,
-    leaf_cost: LeafCost,
-    emission: Emission,
-}
-
-#[derive(Default)]
-struct Out {
-    nodes: Vec<CwBvhNode>,
-    children: Vec<Children>,
-    prims: Vec<u32>,
-}
-
-/// What the CWBVH's 80-byte node leaves out about its eight children.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Children {
-    /// The exact child boxes (the CWBVH's 8-bit boxes are conservative but
-    /// up to 2/255 of the node's extent wider per side); empty slots hold
-    /// [`Aabb::empty`].
-    pub(crate) boxes: [Aabb; 8],
-    /// For a leaf child: (offset from the node's `primitive_base_idx`,
-    /// primitive count); (0, 0) for an inner or empty one. Leaves of 4 do
-    /// not fit the CWBVH's 3-bit unary count.
-    pub(crate) leaves: [(u8, u8); 8],
-}
-
-impl Default for Children {
-    fn default() -> Self {
-        Children {
-            boxes: [Aabb::empty(); 8],
-            leaves: [(0, 0); 8],
-        }
-    }
-}
-
-/// A CWBVH and what its nodes leave out (index-aligned with `cwbvh.nodes`).
-pub(crate) struct Converted {
-    pub(crate) cwbvh: CwBvh,
-    pub(crate) children: Vec<Children>,
+/// The slot count index a split gives a child: NONE (no finite split: never for
+/// finite boxes) falls back to 0.
+fn slot(s: usize) -> usize {
+    if s >= 7 { 0 } else { s }
 }
 
 /// The SAH cost of a leaf of `n` primitives per unit of box half-area,
@@ -138,89 +110,166 @@ impl LeafCost {
     }
 }
 
-/// What the emission writes.
+/// A child of a wide node, as the emission hands it to [`WideNode::new`]:
+/// indices into the arrays of [`Wide`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Emission {
-    /// obvhs' CWBVH exactly: each child in the slot of the octant its
-    /// centroid lies in (greedy assignment; obvhs' ordered traversal relies
-    /// on it) and 8-bit child boxes.
-    #[cfg(test)]
-    Cwbvh,
-    /// What `bvh.rs` reads (the children, their exact boxes and leaves),
-    /// children as the BVH2 yields them and no quantized boxes: its
-    /// traversal orders children by entry distance per ray and tests the
-    /// exact boxes, so neither would buy it anything. The octant
-    /// assignment (an 8×8 cost table per node) alone was ~30 of the
-    /// 100 ms of emission on 10⁶ triangles.
-    Wide,
+pub(crate) enum Child {
+    Empty,
+    Node(u32),
+    Single(u32),
+    Packet(u32),
 }
 
-pub(super) fn bvh2_to_cwbvh(
-    bvh2: &Bvh2,
-    max_prims_per_leaf: u32,
-    leaf_cost: LeafCost,
-    emission: Emission,
-) -> Converted {
-    if bvh2.nodes.is_empty() {
-        return Converted {
-            cwbvh: CwBvh::default(),
-            children: Vec::new(),
-        };
-    }
-    let conv = Converter {
-        nodes: &bvh2.nodes,
-        primitive_indices: &bvh2.primitive_indices,
-        decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
-        max_prims: max_prims_per_leaf,
-        leaf_cost,
-        emission,
+/// The wide BVH's arrays.
+pub(crate) struct Wide {
+    /// The root at 0.
+    pub(crate) nodes: Vec<WideNode>,
+    /// One-triangle leaves, in emission order (hence by slot).
+    pub(crate) singles: Vec<Single>,
+    /// Leaves of 2–4 triangles, in emission order (hence by first slot).
+    pub(crate) packets: Vec<Tri4>,
+    /// The input triangle of each slot (obvhs' `primitive_indices`).
+    pub(crate) prims: Vec<u32>,
+    /// The triangle of each slot.
+    pub(crate) slots: Vec<SoaTriangle>,
+    /// Levels of wide nodes (1 for a root without inner children).
+    pub(crate) depth: usize,
+}
+
+/// What part of the wide BVH a BVH2 subtree becomes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Counts {
+    nodes: u32,
+    singles: u32,
+    packets: u32,
+}
+
+impl Counts {
+    const NODE: Counts = Counts {
+        nodes: 1,
+        singles: 0,
+        packets: 0,
     };
-    conv.cost(0, 0);
-    let out = conv.subtree(0, 0);
-    Converted {
-        cwbvh: CwBvh {
-            nodes: out.nodes,
-            primitive_indices: out.prims,
-            total_aabb: *bvh2.nodes[0].aabb(),
-            exact_node_aabbs: None,
-            uses_spatial_splits: bvh2.uses_spatial_splits,
-        },
-        children: out.children,
+
+    /// One leaf of `prims` primitives.
+    fn leaf(prims: u32) -> Counts {
+        Counts {
+            nodes: 0,
+            singles: u32::from(prims == 1),
+            packets: u32::from(prims > 1),
+        }
     }
 }
 
-impl Converter<'_> {
+impl std::ops::Add for Counts {
+    type Output = Counts;
+    fn add(self, o: Counts) -> Counts {
+        Counts {
+            nodes: self.nodes + o.nodes,
+            singles: self.singles + o.singles,
+            packets: self.packets + o.packets,
+        }
+    }
+}
+
+/// A BVH2 subtree emitted as a wide node: its counts (the node included) and
+/// its primitives.
+#[derive(Clone, Copy, Debug)]
+struct Subtree {
+    counts: Counts,
+    prims: u32,
+}
+
+/// What the bottom-up pass returns for a BVH2 node: for index i = i + 1 wide
+/// slots given to the node, the subtree's cost and what it emits; its
+/// primitive count.
+struct Cost {
+    costs: [f32; 7],
+    counts: [Counts; 7],
+    /// What the node emits as a wide node.
+    as_node: Counts,
+    prims: u32,
+}
+
+struct Converter<'a> {
+    nodes: &'a [Bvh2Node],
+    primitive_indices: &'a [u32],
+    /// 7 decisions per BVH2 node, one byte each. Atomics only so that the
+    /// parallel recursion can write disjoint entries safely (relaxed: the
+    /// fork/join orders them).
+    decisions: Vec<AtomicU64>,
+    /// The BVH2 nodes above [`PAR_DEPTH`] as wide nodes (for the emission's
+    /// forks), in no particular order.
+    top: Mutex<Vec<(u32, Subtree)>>,
+    max_prims: u32,
+    leaf_cost: LeafCost,
+}
+
+impl<'a> Converter<'a> {
+    fn new(bvh2: &'a Bvh2, max_prims: u32, leaf_cost: LeafCost) -> Self {
+        Converter {
+            nodes: &bvh2.nodes,
+            primitive_indices: &bvh2.primitive_indices,
+            decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
+            top: Mutex::new(Vec::new()),
+            max_prims,
+            leaf_cost,
+        }
+    }
+
     fn decision(&self, node: usize, i: usize) -> u8 {
         (self.decisions[node].load(Ordering::Relaxed) >> (8 * i)) as u8
     }
 
+    fn record(&self, id: usize, depth: u32, subtree: Subtree) {
+        if depth < PAR_DEPTH {
+            // A panic elsewhere cannot leave the list half-written: push is
+            // the only operation under the lock.
+            let mut top = self.top.lock().unwrap_or_else(PoisonError::into_inner);
+            top.push((id as u32, subtree));
+        }
+    }
+
     /// Bottom-up pass: the cost of the subtree at `id` as the root of a wide
-    /// node split into 1…7 slots (index i = i + 1 slots), and its primitive count.
-    fn cost(&self, id: usize, depth: u32) -> ([f32; 7], u32) {
+    /// node split into 1…7 slots (index i = i + 1 slots), what it then
+    /// emits, and its primitive count.
+    fn cost(&self, id: usize, depth: u32) -> Cost {
         let node = &self.nodes[id];
         let half_area = node.aabb().half_area();
         if node.is_leaf() {
             // All seven decisions LEAF (= 0): the stored zero already says so.
             self.decisions[id].store(0, Ordering::Relaxed);
-            return (
-                [half_area * self.leaf_cost.of(node.prim_count); 7],
-                node.prim_count,
+            let leaf = Counts::leaf(node.prim_count);
+            let as_node = Counts::NODE + leaf;
+            self.record(
+                id,
+                depth,
+                Subtree {
+                    counts: as_node,
+                    prims: node.prim_count,
+                },
             );
+            return Cost {
+                costs: [half_area * self.leaf_cost.of(node.prim_count); 7],
+                counts: [leaf; 7],
+                as_node,
+                prims: node.prim_count,
+            };
         }
         let l = node.first_index as usize;
         // The grandchildren: the right pair is needed only after the whole
         // left subtree, by which time it has arrived.
         for c in &self.nodes[l..l + 2] {
             if !c.is_leaf() {
-                crate::bvh::prefetch(&self.nodes[c.first_index as usize]);
+                prefetch(&self.nodes[c.first_index as usize]);
             }
         }
-        let ((lc, ln), (rc, rn)) = if depth < PAR_DEPTH_COST {
+        let (lc, rc) = if depth < PAR_DEPTH {
             rayon::join(|| self.cost(l, depth + 1), || self.cost(l + 1, depth + 1))
         } else {
             (self.cost(l, depth + 1), self.cost(l + 1, depth + 1))
         };
-        let n = ln + rn;
+        let n = lc.prims + rc.prims;
         let mut costs = [0.0f32; 7];
         let mut decisions = [0u8; 7];
         let cost_leaf = if n <= self.max_prims {
@@ -230,7 +279,7 @@ impl Converter<'_> {
         };
         let (mut best, mut dl, mut dr) = (f32::INFINITY, NONE, NONE);
         for k in 0..7 {
-            let c = lc[k] + rc[6 - k];
+            let c = lc.costs[k] + rc.costs[6 - k];
             if c < best {
                 (best, dl, dr) = (c, k as u8, 6 - k as u8);
             }
@@ -244,7 +293,7 @@ impl Converter<'_> {
         for i in 1..7 {
             let (mut best, mut dl, mut dr) = (costs[i - 1], NONE, NONE);
             for k in 0..i {
-                let c = lc[k] + rc[i - k - 1];
+                let c = lc.costs[k] + rc.costs[i - k - 1];
                 if c < best {
                     (best, dl, dr) = (c, k as u8, (i - k - 1) as u8);
                 }
@@ -260,7 +309,38 @@ impl Converter<'_> {
             word |= (*d as u64) << (8 * i);
         }
         self.decisions[id].store(word, Ordering::Relaxed);
-        (costs, n)
+
+        // What `children` and the emission make of each decision: a split
+        // hands the two children their slots; a child not split further is
+        // one wide child, an inner node or a leaf as its decision 0 says.
+        let split = |d: u8| lc.counts[slot(left(d))] + rc.counts[slot(right(d))];
+        let as_node = Counts::NODE + split(decisions[0]);
+        let whole = if kind(decisions[0]) == INTERNAL {
+            as_node
+        } else {
+            Counts::leaf(n)
+        };
+        let counts = decisions.map(|d| {
+            if kind(d) == DISTRIBUTE {
+                split(d)
+            } else {
+                whole
+            }
+        });
+        self.record(
+            id,
+            depth,
+            Subtree {
+                counts: as_node,
+                prims: n,
+            },
+        );
+        Cost {
+            costs,
+            counts,
+            as_node,
+            prims: n,
+        }
     }
 
     /// The BVH2 nodes that become the children of the wide node at `id`.
@@ -273,11 +353,9 @@ impl Converter<'_> {
         }
         let d = self.decision(id, i);
         for (child, slot) in [
-            (node.first_index as usize, left(d)),
-            (node.first_index as usize + 1, right(d)),
+            (node.first_index as usize, slot(left(d))),
+            (node.first_index as usize + 1, slot(right(d))),
         ] {
-            // NONE (no finite split: never for finite boxes) falls back to slot 0.
-            let slot = if slot >= 7 { 0 } else { slot };
             if kind(self.decision(child, slot)) == DISTRIBUTE {
                 self.children(child, children, count, slot);
             } else {
@@ -287,179 +365,273 @@ impl Converter<'_> {
         }
     }
 
-    /// Children in the octant order of their centroids (greedy assignment).
-    #[cfg(test)]
-    fn order_children(&self, id: usize, children: &mut [u32; 8], count: usize) {
-        let p = self.nodes[id].aabb().center();
-        let directions: [Vec3A; 8] = std::array::from_fn(|s| {
-            let sign = |bit: usize| if s & bit != 0 { -1.0 } else { 1.0 };
-            Vec3A::new(sign(0b100), sign(0b010), sign(0b001))
-        });
-        let mut cost = [[f32::MAX; 8]; 8];
-        for (s, d) in directions.iter().enumerate() {
-            for c in 0..count {
-                let v = self.nodes[children[c] as usize].aabb().center() - p;
-                cost[c][s] = d.dot(v);
-            }
-        }
-        let mut assignment = [usize::MAX; 8];
-        let mut slot_filled = [false; 8];
-        loop {
-            let (mut min_cost, mut min_slot, mut min_index) = (f32::MAX, usize::MAX, usize::MAX);
-            for c in 0..count {
-                if assignment[c] == usize::MAX {
-                    for (s, filled) in slot_filled.iter().enumerate() {
-                        if !filled && cost[c][s] < min_cost {
-                            (min_cost, min_slot, min_index) = (cost[c][s], s, c);
-                        }
-                    }
-                }
-            }
-            if min_slot == usize::MAX {
-                break;
-            }
-            slot_filled[min_slot] = true;
-            assignment[min_index] = min_slot;
-        }
-        let original = std::mem::replace(children, [u32::MAX; 8]);
-        for c in 0..count {
-            children[assignment[c]] = original[c];
-        }
-    }
-
-    fn push_primitives(&self, id: usize, prims: &mut Vec<u32>) -> u32 {
+    /// Calls `f` with the primitives under `id`, left to right.
+    fn primitives(&self, id: usize, f: &mut impl FnMut(u32)) {
         let node = &self.nodes[id];
         if node.is_leaf() {
             let first = node.first_index as usize;
-            prims.extend_from_slice(
-                &self.primitive_indices[first..first + node.prim_count as usize],
-            );
-            return node.prim_count;
-        }
-        self.push_primitives(node.first_index as usize, prims)
-            + self.push_primitives(node.first_index as usize + 1, prims)
-    }
-
-    /// The wide subtree rooted at BVH2 node `id`, emitted on its own: root at
-    /// 0, then the depth-first layout of obvhs (a node's internal children
-    /// contiguous, allocated when the node is emitted).
-    fn subtree(&self, id: usize, depth: u32) -> Out {
-        let mut out = Out::default();
-        out.nodes.push(CwBvhNode::default());
-        out.children.push(Children::default());
-        self.emit(&mut out, 0, id, depth);
-        out
-    }
-
-    fn emit(&self, out: &mut Out, slot: usize, id: usize, depth: u32) {
-        let aabb = self.nodes[id].aabb();
-        let mut node = out.nodes[slot];
-        let mut children = [u32::MAX; 8];
-        let mut count = 0;
-        self.children(id, &mut children, &mut count, 0);
-        // The reciprocal of the quantization grid's step, when quantizing.
-        let rcp_e: Option<Vec3A> = match self.emission {
-            #[cfg(test)]
-            Emission::Cwbvh => {
-                self.order_children(id, &mut children, count);
-                node.p = aabb.min.into();
-                let e = ((aabb.max - aabb.min).max(Vec3A::splat(1e-20)) * DENOM)
-                    .log2()
-                    .ceil()
-                    .exp2();
-                let eb: UVec3 = UVec3::new(e.x.to_bits(), e.y.to_bits(), e.z.to_bits()) >> 23;
-                node.e = [eb.x as u8, eb.y as u8, eb.z as u8];
-                Some(1.0 / e)
-            }
-            Emission::Wide => None,
-        };
-
-        node.imask = 0;
-        node.primitive_base_idx = out.prims.len() as u32;
-        node.child_base_idx = out.nodes.len() as u32;
-        let mut internal = 0;
-        let mut num_primitives = 0u32;
-        for (i, &child) in children.iter().enumerate() {
-            if child == u32::MAX {
-                continue;
-            }
-            let child_aabb = self.nodes[child as usize].aabb();
-            out.children[slot].boxes[i] = *child_aabb;
-            if let Some(rcp_e) = rcp_e {
-                let lo = ((child_aabb.min - aabb.min) * rcp_e)
-                    .floor()
-                    .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
-                let hi = ((child_aabb.max - aabb.min) * rcp_e)
-                    .ceil()
-                    .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
-                node.child_min_x[i] = lo.x as u8;
-                node.child_min_y[i] = lo.y as u8;
-                node.child_min_z[i] = lo.z as u8;
-                node.child_max_x[i] = hi.x as u8;
-                node.child_max_y[i] = hi.y as u8;
-                node.child_max_z[i] = hi.z as u8;
-            }
-            if kind(self.decision(child as usize, 0)) == INTERNAL {
-                node.imask |= 1 << i;
-                node.child_meta[i] = (24 + i as u8) | 0b0010_0000;
-                internal += 1;
-            } else {
-                let n = self.push_primitives(child as usize, &mut out.prims);
-                debug_assert!((1..=4).contains(&n), "leaf of {n} primitives");
-                out.children[slot].leaves[i] = (num_primitives as u8, n as u8);
-                // Unary primitive count in the top 3 bits, offset below.
-                node.child_meta[i] = num_primitives as u8 | ((((1u32 << n.min(3)) - 1) << 5) as u8);
-                num_primitives += n;
-            }
-        }
-        let base = out.nodes.len();
-        out.nodes.resize(base + internal, CwBvhNode::default());
-        out.children.resize(base + internal, Children::default());
-        out.nodes[slot] = node;
-
-        let inner = children
-            .iter()
-            .enumerate()
-            .filter(|&(i, _)| node.imask & (1 << i) != 0)
-            .map(|(_, &c)| c as usize);
-        if depth < PAR_DEPTH_EMIT {
-            let ids: Vec<usize> = inner.collect();
-            let subs: Vec<Out> = ids
-                .par_iter()
-                .map(|&c| self.subtree(c, depth + 1))
-                .collect();
-            for (k, sub) in subs.into_iter().enumerate() {
-                splice(out, base + k, sub);
+            for &p in &self.primitive_indices[first..first + node.prim_count as usize] {
+                f(p);
             }
         } else {
-            // Each inner child's children and their decisions, read when
-            // that child is emitted: after its elder siblings' subtrees.
-            for c in inner.clone() {
-                let first = self.nodes[c].first_index as usize;
-                crate::bvh::prefetch(&self.nodes[first]);
-                crate::bvh::prefetch(&self.decisions[first]);
-            }
-            for (k, c) in inner.enumerate() {
-                self.emit(out, base + k, c, depth + 1);
-            }
+            self.primitives(node.first_index as usize, f);
+            self.primitives(node.first_index as usize + 1, f);
         }
+    }
+
+    /// Whether the BVH2 node `id`, as a child of a wide node, is an inner one.
+    fn is_inner(&self, id: u32) -> bool {
+        kind(self.decision(id as usize, 0)) == INTERNAL
     }
 }
 
-/// Appends a separately emitted subtree as if it had been emitted in place:
-/// its root goes to `slot`, its other nodes (local index l ≥ 1) to
-/// `len + l − 1`, its primitives after the current ones.
-fn splice(out: &mut Out, slot: usize, sub: Out) {
-    let node_base = out.nodes.len() as u32;
-    let prim_base = out.prims.len() as u32;
-    let fix = |mut n: CwBvhNode| {
-        n.child_base_idx = node_base + n.child_base_idx - 1;
-        n.primitive_base_idx += prim_base;
-        n
+/// The wide BVH of `bvh2` over `triangles` (indexed by its primitives), leaves
+/// of at most `max_prims` (≤ [`MAX_LEAF`]) triangles.
+pub(super) fn bvh2_to_wide(
+    bvh2: &Bvh2,
+    triangles: &[Triangle],
+    max_prims: u32,
+    leaf_cost: LeafCost,
+) -> Wide {
+    debug_assert!((1..=MAX_LEAF).contains(&max_prims));
+    if bvh2.nodes.is_empty() {
+        return Wide {
+            nodes: Vec::new(),
+            singles: Vec::new(),
+            packets: Vec::new(),
+            prims: Vec::new(),
+            slots: Vec::new(),
+            depth: 1,
+        };
+    }
+    let mut conv = Converter::new(bvh2, max_prims, leaf_cost);
+    let cost = conv.cost(0, 0);
+    let root = Subtree {
+        counts: cost.as_node,
+        prims: cost.prims,
     };
-    out.nodes[slot] = fix(sub.nodes[0]);
-    out.nodes.extend(sub.nodes[1..].iter().map(|&n| fix(n)));
-    out.children[slot] = sub.children[0];
-    out.children.extend_from_slice(&sub.children[1..]);
-    out.prims.extend_from_slice(&sub.prims);
+    let mut top = std::mem::take(conv.top.get_mut().unwrap_or_else(PoisonError::into_inner));
+    top.sort_unstable_by_key(|&(id, _)| id);
+    let emitter = Emitter {
+        conv: &conv,
+        triangles,
+        top,
+    };
+
+    // Allocated at their final sizes and advised before they are written (in
+    // parallel, in place), so that their pages are faulted in huge.
+    let tri = SoaTriangle::new([Vec3A::ZERO; 3]);
+    let mut nodes = filled(
+        root.counts.nodes as usize,
+        WideNode::new(&[Aabb::empty(); 8], &[Child::Empty; 8]),
+    );
+    let mut singles = filled(root.counts.singles as usize, Single { first: 0, tri });
+    let mut packets = filled(root.counts.packets as usize, Tri4::new(&[tri], 0));
+    let mut prims = vec![0u32; root.prims as usize];
+    let mut slots = filled(root.prims as usize, tri);
+
+    // The root counts itself: `nodes` is not empty.
+    let (root_node, descendants) = nodes.split_at_mut(1);
+    let mut dest = Dest {
+        nodes: Region::new(descendants, 1),
+        prims: Region::new(&mut prims, 0),
+        slots: Region::new(&mut slots, 0),
+        singles: Region::new(&mut singles, 0),
+        packets: Region::new(&mut packets, 0),
+    };
+    let depth;
+    (root_node[0], depth) = emitter.node(0, &mut dest, true);
+    debug_assert!(dest.is_empty(), "the counts disagree with the emission");
+    Wide {
+        nodes,
+        singles,
+        packets,
+        prims,
+        slots,
+        depth,
+    }
+}
+
+/// `len` copies of `value`, written in parallel, the buffer advised to be
+/// backed by huge pages before it is written.
+fn filled<T: Clone + Send + Sync>(len: usize, value: T) -> Vec<T> {
+    let mut v = Vec::with_capacity(len);
+    advise_huge_pages(&v);
+    v.par_extend(rayon::iter::repeat_n(value, len));
+    v
+}
+
+/// The part of an output array not yet handed out: `items[0]` is element
+/// `base` of the array.
+struct Region<'a, T> {
+    items: &'a mut [T],
+    base: usize,
+}
+
+impl<'a, T> Region<'a, T> {
+    fn new(items: &'a mut [T], base: usize) -> Self {
+        Region { items, base }
+    }
+
+    /// The next `len` elements.
+    fn take(&mut self, len: usize) -> Region<'a, T> {
+        let (head, tail) = std::mem::take(&mut self.items).split_at_mut(len);
+        let taken = Region::new(head, self.base);
+        (self.items, self.base) = (tail, self.base + len);
+        taken
+    }
+
+    /// Writes `value` to the next element; its index in the array.
+    fn push(&mut self, value: T) -> u32 {
+        let next = self.take(1);
+        next.items[0] = value;
+        next.base as u32
+    }
+}
+
+/// Where the emission writes: the unwritten parts of the output arrays, each
+/// from the emission's current position on.
+struct Dest<'a> {
+    nodes: Region<'a, WideNode>,
+    prims: Region<'a, u32>,
+    slots: Region<'a, SoaTriangle>,
+    singles: Region<'a, Single>,
+    packets: Region<'a, Tri4>,
+}
+
+impl<'a> Dest<'a> {
+    /// The parts of the arrays the wide subtree `s` writes, whose root is
+    /// already allocated.
+    fn take(&mut self, s: &Subtree) -> Dest<'a> {
+        Dest {
+            nodes: self.nodes.take(s.counts.nodes as usize - 1),
+            prims: self.prims.take(s.prims as usize),
+            slots: self.slots.take(s.prims as usize),
+            singles: self.singles.take(s.counts.singles as usize),
+            packets: self.packets.take(s.counts.packets as usize),
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.nodes.items.is_empty()
+            && self.prims.items.is_empty()
+            && self.slots.items.is_empty()
+            && self.singles.items.is_empty()
+            && self.packets.items.is_empty()
+    }
+}
+
+/// The top-down pass.
+struct Emitter<'a> {
+    conv: &'a Converter<'a>,
+    triangles: &'a [Triangle],
+    /// [`Converter::top`], sorted by BVH2 node.
+    top: Vec<(u32, Subtree)>,
+}
+
+impl Emitter<'_> {
+    fn subtree(&self, id: usize) -> Option<Subtree> {
+        let i = self.top.binary_search_by_key(&(id as u32), |e| e.0).ok()?;
+        Some(self.top[i].1)
+    }
+
+    /// Emits the wide node of BVH2 node `id` and its subtree into `dest`;
+    /// returns the node (its slot is its parent's to write) and the subtree's
+    /// depth. `recorded`: `id` is among the recorded top nodes (otherwise so
+    /// are none of its descendants), so its children's subtrees may be.
+    fn node(&self, id: usize, dest: &mut Dest<'_>, recorded: bool) -> (WideNode, usize) {
+        let conv = self.conv;
+        let mut children = [u32::MAX; 8];
+        let mut count = 0;
+        conv.children(id, &mut children, &mut count, 0);
+        let children = &children[..count];
+        let inner_count = children.iter().filter(|&&c| conv.is_inner(c)).count();
+        // The inner children, contiguous, then their subtrees.
+        let block = dest.nodes.take(inner_count);
+        let mut boxes = [Aabb::empty(); 8];
+        let mut refs = [Child::Empty; 8];
+        let mut inner = [0usize; 8];
+        let mut k = 0;
+        for (i, &c) in children.iter().enumerate() {
+            boxes[i] = *conv.nodes[c as usize].aabb();
+            refs[i] = if conv.is_inner(c) {
+                inner[k] = c as usize;
+                k += 1;
+                Child::Node((block.base + k - 1) as u32)
+            } else {
+                self.leaf(c as usize, dest)
+            };
+        }
+        let node = WideNode::new(&boxes, &refs);
+        let inner = &inner[..k];
+
+        let subtrees: Option<Vec<Subtree>> = if recorded && k > 1 {
+            inner.iter().map(|&c| self.subtree(c)).collect()
+        } else {
+            None
+        };
+        let depth = if let Some(subtrees) = subtrees {
+            // Each subtree into its own part of the arrays, in parallel.
+            let tasks: Vec<_> = inner
+                .iter()
+                .zip(&subtrees)
+                .zip(block.items.iter_mut())
+                .map(|((&c, s), slot)| (c, dest.take(s), slot))
+                .collect();
+            tasks
+                .into_par_iter()
+                .map(|(c, mut sub, slot)| {
+                    let depth;
+                    (*slot, depth) = self.node(c, &mut sub, true);
+                    debug_assert!(sub.is_empty(), "the counts disagree with the emission");
+                    depth
+                })
+                .max()
+        } else {
+            // Each inner child's children and their decisions, read when
+            // that child is emitted: after its elder siblings' subtrees.
+            for &c in inner {
+                let first = conv.nodes[c].first_index as usize;
+                prefetch(&conv.nodes[first]);
+                prefetch(&conv.decisions[first]);
+            }
+            inner
+                .iter()
+                .zip(block.items.iter_mut())
+                .map(|(&c, slot)| {
+                    let depth;
+                    (*slot, depth) = self.node(c, dest, recorded);
+                    depth
+                })
+                .max()
+        };
+        (node, depth.unwrap_or(0) + 1)
+    }
+
+    /// Emits the primitives under BVH2 node `id` as one leaf: their slots, and
+    /// a [`Single`] or a packet.
+    fn leaf(&self, id: usize, dest: &mut Dest<'_>) -> Child {
+        let mut prims = [0u32; MAX_LEAF as usize];
+        let mut n = 0;
+        self.conv.primitives(id, &mut |p| {
+            prims[n] = p;
+            n += 1;
+        });
+        let prims = &prims[..n];
+        dest.prims.take(n).items.copy_from_slice(prims);
+        let slots = dest.slots.take(n);
+        for (slot, &p) in slots.items.iter_mut().zip(prims) {
+            let t = &self.triangles[p as usize];
+            *slot = SoaTriangle::new([t.v0, t.v1, t.v2]);
+        }
+        let first = slots.base as u32;
+        if n == 1 {
+            Child::Single(dest.singles.push(Single {
+                first,
+                tri: slots.items[0],
+            }))
+        } else {
+            Child::Packet(dest.packets.push(Tri4::new(slots.items, first)))
+        }
+    }
 }
