@@ -136,39 +136,44 @@ pub(crate) struct Wide {
     pub(crate) depth: usize,
 }
 
-/// What part of the wide BVH a BVH2 subtree becomes.
+/// What part of the wide BVH a BVH2 subtree becomes: its wide nodes,
+/// one-triangle leaves and packets, in 32-bit lanes of one integer, so that
+/// the bottom-up pass adds all three with one addition. No lane carries into
+/// the next: each count is at most the subtree's primitive count, a `u32`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-struct Counts {
-    nodes: u32,
-    singles: u32,
-    packets: u32,
-}
+struct Counts(u128);
 
 impl Counts {
-    const NODE: Counts = Counts {
-        nodes: 1,
-        singles: 0,
-        packets: 0,
-    };
+    const NODE: Counts = Counts(1);
+    const SINGLE: Counts = Counts(1 << 32);
+    const PACKET: Counts = Counts(1 << 64);
 
     /// One leaf of `prims` primitives.
     fn leaf(prims: u32) -> Counts {
-        Counts {
-            nodes: 0,
-            singles: u32::from(prims == 1),
-            packets: u32::from(prims > 1),
+        if prims == 1 {
+            Counts::SINGLE
+        } else {
+            Counts::PACKET
         }
+    }
+
+    fn nodes(self) -> usize {
+        self.0 as u32 as usize
+    }
+
+    fn singles(self) -> usize {
+        (self.0 >> 32) as u32 as usize
+    }
+
+    fn packets(self) -> usize {
+        (self.0 >> 64) as u32 as usize
     }
 }
 
 impl std::ops::Add for Counts {
     type Output = Counts;
     fn add(self, o: Counts) -> Counts {
-        Counts {
-            nodes: self.nodes + o.nodes,
-            singles: self.singles + o.singles,
-            packets: self.packets + o.packets,
-        }
+        Counts(self.0 + o.0)
     }
 }
 
@@ -221,6 +226,7 @@ impl<'a> Converter<'a> {
         (self.decisions[node].load(Ordering::Relaxed) >> (8 * i)) as u8
     }
 
+    #[inline(always)]
     fn record(&self, id: usize, depth: u32, subtree: Subtree) {
         if depth < PAR_DEPTH {
             // A panic elsewhere cannot leave the list half-written: push is
@@ -290,6 +296,15 @@ impl<'a> Converter<'a> {
         } else {
             (cost_internal, pack(INTERNAL, dl, dr))
         };
+        // What `children` and the emission make of each decision: a split
+        // hands the two children their slots; a child not split further is
+        // one wide child, an inner node or a leaf as its decision 0 says.
+        let as_node = Counts::NODE + lc.counts[slot(dl as usize)] + rc.counts[slot(dr as usize)];
+        let mut counts = [if kind(decisions[0]) == INTERNAL {
+            as_node
+        } else {
+            Counts::leaf(n)
+        }; 7];
         for i in 1..7 {
             let (mut best, mut dl, mut dr) = (costs[i - 1], NONE, NONE);
             for k in 0..i {
@@ -298,10 +313,11 @@ impl<'a> Converter<'a> {
                     (best, dl, dr) = (c, k as u8, (i - k - 1) as u8);
                 }
             }
-            (costs[i], decisions[i]) = if dl != NONE {
-                (best, pack(DISTRIBUTE, dl, dr))
+            (costs[i], decisions[i], counts[i]) = if dl != NONE {
+                let split = lc.counts[dl as usize] + rc.counts[dr as usize];
+                (best, pack(DISTRIBUTE, dl, dr), split)
             } else {
-                (costs[i - 1], decisions[i - 1])
+                (costs[i - 1], decisions[i - 1], counts[i - 1])
             };
         }
         let mut word = 0u64;
@@ -310,23 +326,6 @@ impl<'a> Converter<'a> {
         }
         self.decisions[id].store(word, Ordering::Relaxed);
 
-        // What `children` and the emission make of each decision: a split
-        // hands the two children their slots; a child not split further is
-        // one wide child, an inner node or a leaf as its decision 0 says.
-        let split = |d: u8| lc.counts[slot(left(d))] + rc.counts[slot(right(d))];
-        let as_node = Counts::NODE + split(decisions[0]);
-        let whole = if kind(decisions[0]) == INTERNAL {
-            as_node
-        } else {
-            Counts::leaf(n)
-        };
-        let counts = decisions.map(|d| {
-            if kind(d) == DISTRIBUTE {
-                split(d)
-            } else {
-                whole
-            }
-        });
         self.record(
             id,
             depth,
@@ -422,11 +421,11 @@ pub(super) fn bvh2_to_wide(
     // parallel, in place), so that their pages are faulted in huge.
     let tri = SoaTriangle::new([Vec3A::ZERO; 3]);
     let mut nodes = filled(
-        root.counts.nodes as usize,
+        root.counts.nodes(),
         WideNode::new(&[Aabb::empty(); 8], &[Child::Empty; 8]),
     );
-    let mut singles = filled(root.counts.singles as usize, Single { first: 0, tri });
-    let mut packets = filled(root.counts.packets as usize, Tri4::new(&[tri], 0));
+    let mut singles = filled(root.counts.singles(), Single { first: 0, tri });
+    let mut packets = filled(root.counts.packets(), Tri4::new(&[tri], 0));
     let mut prims = vec![0u32; root.prims as usize];
     let mut slots = filled(root.prims as usize, tri);
 
@@ -504,11 +503,11 @@ impl<'a> Dest<'a> {
     /// already allocated.
     fn take(&mut self, s: &Subtree) -> Dest<'a> {
         Dest {
-            nodes: self.nodes.take(s.counts.nodes as usize - 1),
+            nodes: self.nodes.take(s.counts.nodes() - 1),
             prims: self.prims.take(s.prims as usize),
             slots: self.slots.take(s.prims as usize),
-            singles: self.singles.take(s.counts.singles as usize),
-            packets: self.packets.take(s.counts.packets as usize),
+            singles: self.singles.take(s.counts.singles()),
+            packets: self.packets.take(s.counts.packets()),
         }
     }
 
