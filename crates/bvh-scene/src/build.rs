@@ -4,8 +4,9 @@
 //! the CWBVH or collapsed BVH2 layout. The builders are the ones of obvhs'
 //! `build_cwbvh_from_tris` / `build_bvh2_from_tris`, minus their debug-build
 //! validation passes (which cost more than the build itself on 10⁶ triangles),
-//! with padded primitive boxes, and with our own BVH2 → CWBVH conversion
-//! ([`convert`]: same output as obvhs', less memory, parallel).
+//! with padded primitive boxes, and with our own BVH2 → wide BVH conversion
+//! ([`convert`]: obvhs' dynamic program in less memory and in parallel, the
+//! wide layout of `bvh.rs` written in place, no intermediate CWBVH).
 //!
 //! # Where the time goes (issue 5: "build no slower than Embree")
 //!
@@ -80,6 +81,40 @@
 //! of 2 MiB pages on this loaded machine). Reinsertion at batch ratio 0.03
 //! instead of 0.05 (best of 3): 87 → 69 ms on the sphere for N + 0.3 T +0.37 %
 //! (bunny +0.02 %): not equal quality, so Medium keeps 0.05.
+//!
+//! 2026-12-15, later: the conversion emits the wide layout directly. Before,
+//! it wrote obvhs' `CwBvh` (80-byte nodes, growing vectors, per-subtree
+//! arrays spliced together) plus our per-node `Children` (208 bytes), then
+//! `bvh.rs` walked those to list the leaves, gathered the slot triangles, and
+//! built the leaves and `WideNode`s, each pass into fresh memory. Now the
+//! bottom-up pass also counts what each of its choices emits (wide nodes,
+//! one-triangle leaves, packets: three 32-bit lanes of a `u128`, one
+//! addition per split), so every output array is allocated once at its final
+//! size and the top levels of the emission fork into disjoint parts of them;
+//! nodes, leaves and slot triangles are written once, in place. Same tree,
+//! same slots (`render rays` hit files byte-identical on the sphere and the
+//! bunny; the test `wide_emission_is_the_cwbvh_emission` compares it with the
+//! CWBVH emission, kept for the tests). Phases on the sphere, 4 alternating
+//! runs at load 6 (ms; the second core mostly taken by other sessions'
+//! compiles):
+//!
+//! | before | cost pass | emission | slot triangles | leaves + nodes | sum |
+//! |---|---|---|---|---|---|
+//! | | 106–133 | 147–159 | 45–53 | 53–84 | 356–400 |
+//! | **now** | **cost pass** | **fill** (fresh pages, parallel) | **emission** (+ slots, leaves) | | |
+//! | | 107–124 | 33–63 | 127–140 | | 290–310 |
+//!
+//! Callgrind, bunny, 1 thread, the whole `render info`: 206.3 M instructions
+//! before, 207.6 M now (the counts cost ~70 instructions per BVH2 node in the
+//! cost pass, +10 M; copies and memsets −9 M); 219.1 M with the counts as
+//! three `u32`s recomputed for all seven choices. What is left: PLOC (~40 %),
+//! obvhs' reinsertion (~20 %), and the two walks over the 2·10⁶ BVH2 nodes
+//! (cost pass, emission: memory-latency bound, the reinserted BVH2 is not in
+//! depth-first order). The fill writes every output array once before the
+//! emission overwrites it (safe code needs initialised slices to split):
+//! calloc'd buffers (`bytemuck::Zeroable` on `Single`, `Tri4`, `SoaTriangle`,
+//! `WideNode`) would fault the pages in during the emission instead and skip
+//! one ~100 MB write.
 //!
 //! # Presets: build time against tree quality
 //!
