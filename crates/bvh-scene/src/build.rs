@@ -104,6 +104,12 @@
 //! | **now** | **cost pass** | **fill** (fresh pages, parallel) | **emission** (+ slots, leaves) | | |
 //! | | 107–124 | 33–63 | 127–140 | | 290–310 |
 //!
+//! `render info`, old and new binaries alternating at load 3 (build s): sphere
+//! best of 8 0.581 → 0.549, median 0.602 → 0.567; bunny best of 10 0.034 →
+//! 0.028, median 0.047 → 0.041. `build_presets.py --presets medium --repeat 5
+//! --embree` in the same minutes: Embree 0.347–0.446 s on the sphere, 0.025 s
+//! on the bunny, so the target is still missed (≈ 1.3–1.5×); all `check`s ok.
+//!
 //! Callgrind, bunny, 1 thread, the whole `render info`: 206.3 M instructions
 //! before, 207.6 M now (the counts cost ~70 instructions per BVH2 node in the
 //! cost pass, +10 M; copies and memsets −9 M); 219.1 M with the counts as
