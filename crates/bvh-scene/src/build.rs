@@ -4,8 +4,9 @@
 //! the CWBVH or collapsed BVH2 layout. The builders are the ones of obvhs'
 //! `build_cwbvh_from_tris` / `build_bvh2_from_tris`, minus their debug-build
 //! validation passes (which cost more than the build itself on 10⁶ triangles),
-//! with padded primitive boxes, and with our own BVH2 → CWBVH conversion
-//! ([`convert`]: same output as obvhs', less memory, parallel).
+//! with padded primitive boxes, and with our own BVH2 → wide BVH conversion
+//! ([`convert`]: obvhs' dynamic program in less memory and in parallel, the
+//! wide layout of `bvh.rs` written in place, no intermediate CWBVH).
 //!
 //! # Where the time goes (issue 5: "build no slower than Embree")
 //!
@@ -81,6 +82,46 @@
 //! instead of 0.05 (best of 3): 87 → 69 ms on the sphere for N + 0.3 T +0.37 %
 //! (bunny +0.02 %): not equal quality, so Medium keeps 0.05.
 //!
+//! 2026-12-15, later: the conversion emits the wide layout directly. Before,
+//! it wrote obvhs' `CwBvh` (80-byte nodes, growing vectors, per-subtree
+//! arrays spliced together) plus our per-node `Children` (208 bytes), then
+//! `bvh.rs` walked those to list the leaves, gathered the slot triangles, and
+//! built the leaves and `WideNode`s, each pass into fresh memory. Now the
+//! bottom-up pass also counts what each of its choices emits (wide nodes,
+//! one-triangle leaves, packets: three 32-bit lanes of a `u128`, one
+//! addition per split), so every output array is allocated once at its final
+//! size and the top levels of the emission fork into disjoint parts of them;
+//! nodes, leaves and slot triangles are written once, in place. Same tree,
+//! same slots (`render rays` hit files byte-identical on the sphere and the
+//! bunny; the test `wide_emission_is_the_cwbvh_emission` compares it with the
+//! CWBVH emission, kept for the tests). Phases on the sphere, 4 alternating
+//! runs at load 6 (ms; the second core mostly taken by other sessions'
+//! compiles):
+//!
+//! | before | cost pass | emission | slot triangles | leaves + nodes | sum |
+//! |---|---|---|---|---|---|
+//! | | 106–133 | 147–159 | 45–53 | 53–84 | 356–400 |
+//! | **now** | **cost pass** | **fill** (fresh pages, parallel) | **emission** (+ slots, leaves) | | |
+//! | | 107–124 | 33–63 | 127–140 | | 290–310 |
+//!
+//! `render info`, old and new binaries alternating at load 3 (build s): sphere
+//! best of 8 0.581 → 0.549, median 0.602 → 0.567; bunny best of 10 0.034 →
+//! 0.028, median 0.047 → 0.041. `build_presets.py --presets medium --repeat 5
+//! --embree` in the same minutes: Embree 0.347–0.446 s on the sphere, 0.025 s
+//! on the bunny, so the target is still missed (≈ 1.3–1.5×); all `check`s ok.
+//!
+//! Callgrind, bunny, 1 thread, the whole `render info`: 206.3 M instructions
+//! before, 207.6 M now (the counts cost ~70 instructions per BVH2 node in the
+//! cost pass, +10 M; copies and memsets −9 M); 219.1 M with the counts as
+//! three `u32`s recomputed for all seven choices. What is left: PLOC (~40 %),
+//! obvhs' reinsertion (~20 %), and the two walks over the 2·10⁶ BVH2 nodes
+//! (cost pass, emission: memory-latency bound, the reinserted BVH2 is not in
+//! depth-first order). The fill writes every output array once before the
+//! emission overwrites it (safe code needs initialised slices to split):
+//! calloc'd buffers (`bytemuck::Zeroable` on `Single`, `Tri4`, `SoaTriangle`,
+//! `WideNode`) would fault the pages in during the emission instead and skip
+//! one ~100 MB write.
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
@@ -144,7 +185,7 @@ use crate::BuildPreset;
 
 mod ploc;
 
-pub(crate) use convert::{Children, Converted};
+pub(crate) use convert::{Child, Wide};
 
 /// The obvhs presets, except `Medium` (the default): obvhs' `medium_build` with
 /// PLOC search distance 6 instead of 14 and distance 1 for the first 5 merge
@@ -268,16 +309,16 @@ fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) 
 /// (callgrind), so the gain is fewer cache misses in a smaller tree.
 const MAX_LEAF: u32 = 4;
 
-/// The CWBVH (Ylitie et al. 2017) of `triangles`, leaves of at most
-/// [`MAX_LEAF`] primitives.
-pub(crate) fn cwbvh(triangles: &[Triangle], preset: BuildPreset) -> Converted {
+/// The wide BVH (a CWBVH, Ylitie et al. 2017, with exact boxes: see `bvh.rs`)
+/// of `triangles`, leaves of at most [`MAX_LEAF`] primitives.
+pub(crate) fn wide(triangles: &[Triangle], preset: BuildPreset) -> Wide {
     let config = params(preset);
     let bvh2 = ploc_bvh2(triangles, &config);
-    convert::bvh2_to_cwbvh(
+    convert::bvh2_to_wide(
         &bvh2,
+        triangles,
         config.max_prims_per_leaf.clamp(1, MAX_LEAF),
         convert::LeafCost::PACKET,
-        convert::Emission::Wide,
     )
 }
 
@@ -300,480 +341,14 @@ pub(crate) fn bvh2(triangles: &[Triangle], preset: BuildPreset) -> Bvh2 {
     bvh2
 }
 
-/// BVH2 → CWBVH conversion: the dynamic program and the child ordering of
-/// Ylitie et al. 2017 (§4.1, "Wide BVH construction"; cost model and greedy
-/// octant assignment as in obvhs' `Bvh2Converter`, after J. van Bergen's
-/// GPU-Raytracer), producing the same nodes, bit for bit, as obvhs'
-/// `bvh2_to_cwbvh` (the test `matches_obvhs_converter` checks it). Differences:
-/// the per-node cost table lives on the stack of the bottom-up recursion and only
-/// the 7 decisions (kind + split, one byte each) are kept per BVH2 node (8 bytes
-/// instead of obvhs' 56: 16 MB instead of 117 MB of fresh pages for 10⁶
-/// triangles); the bottom-up pass and the top levels of the top-down emission run
-/// in parallel (rayon), each subtree emitted into its own arrays and spliced.
-mod convert {
-    use std::sync::atomic::{AtomicU64, Ordering};
-
-    #[cfg(test)]
-    use glam::UVec3;
-    use glam::Vec3A;
-    use obvhs::{
-        aabb::Aabb,
-        bvh2::{Bvh2, node::Bvh2Node},
-        cwbvh::{CwBvh, node::CwBvhNode},
-    };
-    use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
-
-    /// Cost of a primitive relative to a node, as in obvhs.
-    #[cfg(test)]
-    pub(crate) const PRIM_COST: f32 = 0.3;
-    /// 1/255: 8-bit child box quantization.
-    #[cfg(test)]
-    const DENOM: f32 = 1.0 / 255.0;
-    const LEAF: u8 = 0;
-    const INTERNAL: u8 = 1;
-    const DISTRIBUTE: u8 = 2;
-    /// "No split found" (obvhs' `INVALID`), stored in 3 bits.
-    const NONE: u8 = 7;
-    /// Recursion depths below which the two passes fork (2¹⁰ tasks bottom-up, up to
-    /// 8² subtrees top-down): enough for work stealing on any core count here,
-    /// few enough that the fork/splice overhead stays negligible.
-    const PAR_DEPTH_COST: u32 = 10;
-    const PAR_DEPTH_EMIT: u32 = 2;
-
-    fn pack(kind: u8, left: u8, right: u8) -> u8 {
-        kind | (left.min(NONE) << 2) | (right.min(NONE) << 5)
-    }
-    fn kind(d: u8) -> u8 {
-        d & 3
-    }
-    fn left(d: u8) -> usize {
-        ((d >> 2) & 7) as usize
-    }
-    fn right(d: u8) -> usize {
-        (d >> 5) as usize
-    }
-
-    struct Converter<'a> {
-        nodes: &'a [Bvh2Node],
-        primitive_indices: &'a [u32],
-        /// 7 decisions per BVH2 node, one byte each. Atomics only so that the
-        /// parallel recursion can write disjoint entries safely (relaxed: the
-        /// fork/join orders them).
-        decisions: Vec<AtomicU64>,
-        max_prims: u32,
-        leaf_cost: LeafCost,
-        emission: Emission,
-    }
-
-    #[derive(Default)]
-    struct Out {
-        nodes: Vec<CwBvhNode>,
-        children: Vec<Children>,
-        prims: Vec<u32>,
-    }
-
-    /// What the CWBVH's 80-byte node leaves out about its eight children.
-    #[derive(Clone, Copy, Debug)]
-    pub(crate) struct Children {
-        /// The exact child boxes (the CWBVH's 8-bit boxes are conservative but
-        /// up to 2/255 of the node's extent wider per side); empty slots hold
-        /// [`Aabb::empty`].
-        pub(crate) boxes: [Aabb; 8],
-        /// For a leaf child: (offset from the node's `primitive_base_idx`,
-        /// primitive count); (0, 0) for an inner or empty one. Leaves of 4 do
-        /// not fit the CWBVH's 3-bit unary count.
-        pub(crate) leaves: [(u8, u8); 8],
-    }
-
-    impl Default for Children {
-        fn default() -> Self {
-            Children {
-                boxes: [Aabb::empty(); 8],
-                leaves: [(0, 0); 8],
-            }
-        }
-    }
-
-    /// A CWBVH and what its nodes leave out (index-aligned with `cwbvh.nodes`).
-    pub(crate) struct Converted {
-        pub(crate) cwbvh: CwBvh,
-        pub(crate) children: Vec<Children>,
-    }
-
-    /// The SAH cost of a leaf of `n` primitives per unit of box half-area,
-    /// relative to the cost of an 8-wide node visit (1).
-    #[derive(Clone, Copy, Debug)]
-    pub(crate) enum LeafCost {
-        /// `c` per primitive: obvhs' model (c = 0.3), what its converter optimizes.
-        #[cfg(test)]
-        PerPrimitive(f32),
-        /// `single` for one triangle (the scalar test), `packet` per 4-wide
-        /// test of up to 4 triangles (the `Tri4` leaves of `bvh.rs`).
-        Packets { single: f32, packet: f32 },
-    }
-
-    impl LeafCost {
-        /// The traversal of `bvh.rs`, measured with callgrind on the bunny's
-        /// rays: a node visit (AVX test, ordering, stack) ≈ 90 instructions, a
-        /// scalar leaf ≈ 45, a packet leaf ≈ 65. Against obvhs' 0.3 per
-        /// primitive it cut the bunny's nodes 7,126 → 6,640 and its traversal
-        /// instructions by 1 % (primary and random rays); (0.6, 0.65) gave the
-        /// same: the tree is not sensitive to these weights. (Rechecked with
-        /// leaves of 4 under load 3: (0.5, 0.5), (0.5, 0.6), (0.5, 0.9),
-        /// (0.3, 0.6) and (0.7, 0.72) moved the node count by < 3 % and the
-        /// rays/s within the machine's noise.)
-        pub(crate) const PACKET: LeafCost = LeafCost::Packets {
-            single: 0.5,
-            packet: 0.72,
-        };
-
-        fn of(self, n: u32) -> f32 {
-            match self {
-                #[cfg(test)]
-                LeafCost::PerPrimitive(c) => n as f32 * c,
-                LeafCost::Packets { single, packet } => match n {
-                    0 => 0.0,
-                    1 => single,
-                    n => packet * n.div_ceil(4) as f32,
-                },
-            }
-        }
-    }
-
-    /// What the emission writes.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-    pub(crate) enum Emission {
-        /// obvhs' CWBVH exactly: each child in the slot of the octant its
-        /// centroid lies in (greedy assignment; obvhs' ordered traversal relies
-        /// on it) and 8-bit child boxes.
-        #[cfg(test)]
-        Cwbvh,
-        /// What `bvh.rs` reads (the children, their exact boxes and leaves),
-        /// children as the BVH2 yields them and no quantized boxes: its
-        /// traversal orders children by entry distance per ray and tests the
-        /// exact boxes, so neither would buy it anything. The octant
-        /// assignment (an 8×8 cost table per node) alone was ~30 of the
-        /// 100 ms of emission on 10⁶ triangles.
-        Wide,
-    }
-
-    pub(super) fn bvh2_to_cwbvh(
-        bvh2: &Bvh2,
-        max_prims_per_leaf: u32,
-        leaf_cost: LeafCost,
-        emission: Emission,
-    ) -> Converted {
-        if bvh2.nodes.is_empty() {
-            return Converted {
-                cwbvh: CwBvh::default(),
-                children: Vec::new(),
-            };
-        }
-        let conv = Converter {
-            nodes: &bvh2.nodes,
-            primitive_indices: &bvh2.primitive_indices,
-            decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
-            max_prims: max_prims_per_leaf,
-            leaf_cost,
-            emission,
-        };
-        conv.cost(0, 0);
-        let out = conv.subtree(0, 0);
-        Converted {
-            cwbvh: CwBvh {
-                nodes: out.nodes,
-                primitive_indices: out.prims,
-                total_aabb: *bvh2.nodes[0].aabb(),
-                exact_node_aabbs: None,
-                uses_spatial_splits: bvh2.uses_spatial_splits,
-            },
-            children: out.children,
-        }
-    }
-
-    impl Converter<'_> {
-        fn decision(&self, node: usize, i: usize) -> u8 {
-            (self.decisions[node].load(Ordering::Relaxed) >> (8 * i)) as u8
-        }
-
-        /// Bottom-up pass: the cost of the subtree at `id` as the root of a wide
-        /// node split into 1…7 slots (index i = i + 1 slots), and its primitive count.
-        fn cost(&self, id: usize, depth: u32) -> ([f32; 7], u32) {
-            let node = &self.nodes[id];
-            let half_area = node.aabb().half_area();
-            if node.is_leaf() {
-                // All seven decisions LEAF (= 0): the stored zero already says so.
-                self.decisions[id].store(0, Ordering::Relaxed);
-                return (
-                    [half_area * self.leaf_cost.of(node.prim_count); 7],
-                    node.prim_count,
-                );
-            }
-            let l = node.first_index as usize;
-            // The grandchildren: the right pair is needed only after the whole
-            // left subtree, by which time it has arrived.
-            for c in &self.nodes[l..l + 2] {
-                if !c.is_leaf() {
-                    crate::bvh::prefetch(&self.nodes[c.first_index as usize]);
-                }
-            }
-            let ((lc, ln), (rc, rn)) = if depth < PAR_DEPTH_COST {
-                rayon::join(|| self.cost(l, depth + 1), || self.cost(l + 1, depth + 1))
-            } else {
-                (self.cost(l, depth + 1), self.cost(l + 1, depth + 1))
-            };
-            let n = ln + rn;
-            let mut costs = [0.0f32; 7];
-            let mut decisions = [0u8; 7];
-            let cost_leaf = if n <= self.max_prims {
-                half_area * self.leaf_cost.of(n)
-            } else {
-                f32::INFINITY
-            };
-            let (mut best, mut dl, mut dr) = (f32::INFINITY, NONE, NONE);
-            for k in 0..7 {
-                let c = lc[k] + rc[6 - k];
-                if c < best {
-                    (best, dl, dr) = (c, k as u8, 6 - k as u8);
-                }
-            }
-            let cost_internal = best + half_area;
-            (costs[0], decisions[0]) = if cost_leaf < cost_internal {
-                (cost_leaf, pack(LEAF, dl, dr))
-            } else {
-                (cost_internal, pack(INTERNAL, dl, dr))
-            };
-            for i in 1..7 {
-                let (mut best, mut dl, mut dr) = (costs[i - 1], NONE, NONE);
-                for k in 0..i {
-                    let c = lc[k] + rc[i - k - 1];
-                    if c < best {
-                        (best, dl, dr) = (c, k as u8, (i - k - 1) as u8);
-                    }
-                }
-                (costs[i], decisions[i]) = if dl != NONE {
-                    (best, pack(DISTRIBUTE, dl, dr))
-                } else {
-                    (costs[i - 1], decisions[i - 1])
-                };
-            }
-            let mut word = 0u64;
-            for (i, d) in decisions.iter().enumerate() {
-                word |= (*d as u64) << (8 * i);
-            }
-            self.decisions[id].store(word, Ordering::Relaxed);
-            (costs, n)
-        }
-
-        /// The BVH2 nodes that become the children of the wide node at `id`.
-        fn children(&self, id: usize, children: &mut [u32; 8], count: &mut usize, i: usize) {
-            let node = &self.nodes[id];
-            if node.is_leaf() {
-                children[*count] = id as u32;
-                *count += 1;
-                return;
-            }
-            let d = self.decision(id, i);
-            for (child, slot) in [
-                (node.first_index as usize, left(d)),
-                (node.first_index as usize + 1, right(d)),
-            ] {
-                // NONE (no finite split: never for finite boxes) falls back to slot 0.
-                let slot = if slot >= 7 { 0 } else { slot };
-                if kind(self.decision(child, slot)) == DISTRIBUTE {
-                    self.children(child, children, count, slot);
-                } else {
-                    children[*count] = child as u32;
-                    *count += 1;
-                }
-            }
-        }
-
-        /// Children in the octant order of their centroids (greedy assignment).
-        #[cfg(test)]
-        fn order_children(&self, id: usize, children: &mut [u32; 8], count: usize) {
-            let p = self.nodes[id].aabb().center();
-            let directions: [Vec3A; 8] = std::array::from_fn(|s| {
-                let sign = |bit: usize| if s & bit != 0 { -1.0 } else { 1.0 };
-                Vec3A::new(sign(0b100), sign(0b010), sign(0b001))
-            });
-            let mut cost = [[f32::MAX; 8]; 8];
-            for (s, d) in directions.iter().enumerate() {
-                for c in 0..count {
-                    let v = self.nodes[children[c] as usize].aabb().center() - p;
-                    cost[c][s] = d.dot(v);
-                }
-            }
-            let mut assignment = [usize::MAX; 8];
-            let mut slot_filled = [false; 8];
-            loop {
-                let (mut min_cost, mut min_slot, mut min_index) =
-                    (f32::MAX, usize::MAX, usize::MAX);
-                for c in 0..count {
-                    if assignment[c] == usize::MAX {
-                        for (s, filled) in slot_filled.iter().enumerate() {
-                            if !filled && cost[c][s] < min_cost {
-                                (min_cost, min_slot, min_index) = (cost[c][s], s, c);
-                            }
-                        }
-                    }
-                }
-                if min_slot == usize::MAX {
-                    break;
-                }
-                slot_filled[min_slot] = true;
-                assignment[min_index] = min_slot;
-            }
-            let original = std::mem::replace(children, [u32::MAX; 8]);
-            for c in 0..count {
-                children[assignment[c]] = original[c];
-            }
-        }
-
-        fn push_primitives(&self, id: usize, prims: &mut Vec<u32>) -> u32 {
-            let node = &self.nodes[id];
-            if node.is_leaf() {
-                let first = node.first_index as usize;
-                prims.extend_from_slice(
-                    &self.primitive_indices[first..first + node.prim_count as usize],
-                );
-                return node.prim_count;
-            }
-            self.push_primitives(node.first_index as usize, prims)
-                + self.push_primitives(node.first_index as usize + 1, prims)
-        }
-
-        /// The wide subtree rooted at BVH2 node `id`, emitted on its own: root at
-        /// 0, then the depth-first layout of obvhs (a node's internal children
-        /// contiguous, allocated when the node is emitted).
-        fn subtree(&self, id: usize, depth: u32) -> Out {
-            let mut out = Out::default();
-            out.nodes.push(CwBvhNode::default());
-            out.children.push(Children::default());
-            self.emit(&mut out, 0, id, depth);
-            out
-        }
-
-        fn emit(&self, out: &mut Out, slot: usize, id: usize, depth: u32) {
-            let aabb = self.nodes[id].aabb();
-            let mut node = out.nodes[slot];
-            let mut children = [u32::MAX; 8];
-            let mut count = 0;
-            self.children(id, &mut children, &mut count, 0);
-            // The reciprocal of the quantization grid's step, when quantizing.
-            let rcp_e: Option<Vec3A> = match self.emission {
-                #[cfg(test)]
-                Emission::Cwbvh => {
-                    self.order_children(id, &mut children, count);
-                    node.p = aabb.min.into();
-                    let e = ((aabb.max - aabb.min).max(Vec3A::splat(1e-20)) * DENOM)
-                        .log2()
-                        .ceil()
-                        .exp2();
-                    let eb: UVec3 = UVec3::new(e.x.to_bits(), e.y.to_bits(), e.z.to_bits()) >> 23;
-                    node.e = [eb.x as u8, eb.y as u8, eb.z as u8];
-                    Some(1.0 / e)
-                }
-                Emission::Wide => None,
-            };
-
-            node.imask = 0;
-            node.primitive_base_idx = out.prims.len() as u32;
-            node.child_base_idx = out.nodes.len() as u32;
-            let mut internal = 0;
-            let mut num_primitives = 0u32;
-            for (i, &child) in children.iter().enumerate() {
-                if child == u32::MAX {
-                    continue;
-                }
-                let child_aabb = self.nodes[child as usize].aabb();
-                out.children[slot].boxes[i] = *child_aabb;
-                if let Some(rcp_e) = rcp_e {
-                    let lo = ((child_aabb.min - aabb.min) * rcp_e)
-                        .floor()
-                        .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
-                    let hi = ((child_aabb.max - aabb.min) * rcp_e)
-                        .ceil()
-                        .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
-                    node.child_min_x[i] = lo.x as u8;
-                    node.child_min_y[i] = lo.y as u8;
-                    node.child_min_z[i] = lo.z as u8;
-                    node.child_max_x[i] = hi.x as u8;
-                    node.child_max_y[i] = hi.y as u8;
-                    node.child_max_z[i] = hi.z as u8;
-                }
-                if kind(self.decision(child as usize, 0)) == INTERNAL {
-                    node.imask |= 1 << i;
-                    node.child_meta[i] = (24 + i as u8) | 0b0010_0000;
-                    internal += 1;
-                } else {
-                    let n = self.push_primitives(child as usize, &mut out.prims);
-                    debug_assert!((1..=4).contains(&n), "leaf of {n} primitives");
-                    out.children[slot].leaves[i] = (num_primitives as u8, n as u8);
-                    // Unary primitive count in the top 3 bits, offset below.
-                    node.child_meta[i] =
-                        num_primitives as u8 | ((((1u32 << n.min(3)) - 1) << 5) as u8);
-                    num_primitives += n;
-                }
-            }
-            let base = out.nodes.len();
-            out.nodes.resize(base + internal, CwBvhNode::default());
-            out.children.resize(base + internal, Children::default());
-            out.nodes[slot] = node;
-
-            let inner = children
-                .iter()
-                .enumerate()
-                .filter(|&(i, _)| node.imask & (1 << i) != 0)
-                .map(|(_, &c)| c as usize);
-            if depth < PAR_DEPTH_EMIT {
-                let ids: Vec<usize> = inner.collect();
-                let subs: Vec<Out> = ids
-                    .par_iter()
-                    .map(|&c| self.subtree(c, depth + 1))
-                    .collect();
-                for (k, sub) in subs.into_iter().enumerate() {
-                    splice(out, base + k, sub);
-                }
-            } else {
-                // Each inner child's children and their decisions, read when
-                // that child is emitted: after its elder siblings' subtrees.
-                for c in inner.clone() {
-                    let first = self.nodes[c].first_index as usize;
-                    crate::bvh::prefetch(&self.nodes[first]);
-                    crate::bvh::prefetch(&self.decisions[first]);
-                }
-                for (k, c) in inner.enumerate() {
-                    self.emit(out, base + k, c, depth + 1);
-                }
-            }
-        }
-    }
-
-    /// Appends a separately emitted subtree as if it had been emitted in place:
-    /// its root goes to `slot`, its other nodes (local index l ≥ 1) to
-    /// `len + l − 1`, its primitives after the current ones.
-    fn splice(out: &mut Out, slot: usize, sub: Out) {
-        let node_base = out.nodes.len() as u32;
-        let prim_base = out.prims.len() as u32;
-        let fix = |mut n: CwBvhNode| {
-            n.child_base_idx = node_base + n.child_base_idx - 1;
-            n.primitive_base_idx += prim_base;
-            n
-        };
-        out.nodes[slot] = fix(sub.nodes[0]);
-        out.nodes.extend(sub.nodes[1..].iter().map(|&n| fix(n)));
-        out.children[slot] = sub.children[0];
-        out.children.extend_from_slice(&sub.children[1..]);
-        out.prims.extend_from_slice(&sub.prims);
-    }
-}
+mod convert;
 
 #[cfg(test)]
 mod tests {
     use glam::Vec3A;
     use obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh;
 
+    use super::convert::cwbvh::{self, Converted, Emission, PRIM_COST};
     use super::*;
 
     /// A bumpy grid of 2·n² triangles plus `soup` random ones (fixed LCG seed):
@@ -824,7 +399,7 @@ mod tests {
     /// slots are empty: they are the boxes the quantization rounded outward.
     /// The leaf ranges of [`Children::leaves`] are the CWBVH's own (its count
     /// saturating at 3).
-    fn exact_boxes_inside_quantized(c: &convert::Converted) {
+    fn exact_boxes_inside_quantized(c: &Converted) {
         assert_eq!(c.children.len(), c.cwbvh.nodes.len());
         for (n, children) in c.cwbvh.nodes.iter().zip(&c.children) {
             let (p, e) = (n.p, n.compute_extent());
@@ -870,11 +445,11 @@ mod tests {
             for preset in [BuildPreset::Fastest, BuildPreset::Medium, BuildPreset::Slow] {
                 let bvh2 = ploc_bvh2(&tris, &params(preset));
                 for max_prims in 1..=3 {
-                    let converted = convert::bvh2_to_cwbvh(
+                    let converted = cwbvh::bvh2_to_cwbvh(
                         &bvh2,
                         max_prims,
-                        convert::LeafCost::PerPrimitive(convert::PRIM_COST),
-                        convert::Emission::Cwbvh,
+                        convert::LeafCost::PerPrimitive(PRIM_COST),
+                        Emission::Cwbvh,
                     );
                     exact_boxes_inside_quantized(&converted);
                     let ours = converted.cwbvh;
@@ -888,44 +463,133 @@ mod tests {
                 }
             }
         }
-        let empty = convert::bvh2_to_cwbvh(
+        let empty = cwbvh::bvh2_to_cwbvh(
             &Bvh2::default(),
             3,
             convert::LeafCost::PACKET,
-            convert::Emission::Wide,
+            Emission::Wide,
         );
         assert!(empty.cwbvh.nodes.is_empty() && empty.cwbvh.primitive_indices.is_empty());
         assert!(empty.children.is_empty());
     }
 
-    /// Leaves of 4 (beyond the CWBVH's 3-bit count): the leaf ranges of
-    /// [`Children::leaves`] tile `primitive_indices` exactly, in order, every
-    /// triangle once, each leaf inside its box; and leaves of 4 do occur.
+    /// The wide layout, emitted in place from the counts of the bottom-up
+    /// pass, is the tree of the CWBVH emission (itself obvhs' tree but for the
+    /// child order and quantization, `matches_obvhs_converter`): the same nodes
+    /// at the same indices, the same exact child boxes, the same inner
+    /// children, the same slots (`prims`) and leaves; every leaf referenced
+    /// once; the slot triangles those of `prims`. On meshes big enough for the
+    /// emission to fork, with and without pre-splits, every leaf size, and on
+    /// the degenerate sizes 0–3.
+    #[test]
+    fn wide_emission_is_the_cwbvh_emission() {
+        for tris in [
+            mesh(90, 3000),
+            mesh(1, 1),
+            mesh(0, 1),
+            mesh(0, 3),
+            Vec::new(),
+        ] {
+            for preset in [BuildPreset::Fastest, BuildPreset::Medium, BuildPreset::Slow] {
+                let bvh2 = ploc_bvh2(&tris, &params(preset));
+                for max_prims in 1..=MAX_LEAF {
+                    let what = format!("{} tris, {preset:?}, ≤ {max_prims}", tris.len());
+                    let leaf_cost = convert::LeafCost::PACKET;
+                    let wide = convert::bvh2_to_wide(&bvh2, &tris, max_prims, leaf_cost);
+                    let c = cwbvh::bvh2_to_cwbvh(&bvh2, max_prims, leaf_cost, Emission::Wide);
+                    same_as_cwbvh(&wide, &c, &tris, &what);
+                }
+            }
+        }
+    }
+
+    fn same_as_cwbvh(wide: &Wide, c: &Converted, tris: &[Triangle], what: &str) {
+        assert_eq!(wide.prims, c.cwbvh.primitive_indices, "{what}: slots");
+        assert_eq!(wide.nodes.len(), c.cwbvh.nodes.len(), "{what}: nodes");
+        let (mut singles, mut packets) = (0, 0);
+        let mut depth = vec![0; wide.nodes.len()];
+        depth.first_mut().map(|d| *d = 1);
+        for (j, (n, children)) in c.cwbvh.nodes.iter().zip(&c.children).enumerate() {
+            for k in 0..8 {
+                let (lo, hi, child) = wide.nodes[j].child(k);
+                let (offset, count) = children.leaves[k];
+                let first = n.primitive_base_idx + offset as u32;
+                match child {
+                    Child::Empty => {
+                        assert!(n.is_child_empty(k), "{what}: node {j} child {k}");
+                        continue;
+                    }
+                    Child::Node(i) => {
+                        assert!(!n.is_leaf(k) && !n.is_child_empty(k), "{what}");
+                        assert_eq!(i, n.child_node_index(k), "{what}: node {j} child {k}");
+                        depth[i as usize] = depth[j] + 1;
+                    }
+                    Child::Single(i) => {
+                        assert_eq!(count, 1, "{what}: node {j} child {k}");
+                        assert_eq!(wide.singles[i as usize].first, first, "{what}");
+                        singles += 1;
+                    }
+                    Child::Packet(i) => {
+                        let p = &wide.packets[i as usize];
+                        assert_eq!((p.first, p.count), (first, count as u32), "{what}");
+                        packets += 1;
+                    }
+                }
+                let b = &children.boxes[k];
+                assert_eq!(lo.map(f32::to_bits), b.min.to_array().map(f32::to_bits));
+                assert_eq!(hi.map(f32::to_bits), b.max.to_array().map(f32::to_bits));
+            }
+        }
+        // Each leaf once: as many references as leaves, each to its own
+        // (consecutive leaves start at increasing slots).
+        assert_eq!((singles, packets), (wide.singles.len(), wide.packets.len()));
+        assert!(wide.singles.windows(2).all(|w| w[0].first < w[1].first));
+        assert!(wide.packets.windows(2).all(|w| w[0].first < w[1].first));
+        assert_eq!(
+            wide.depth,
+            depth.iter().copied().max().unwrap_or(1),
+            "{what}"
+        );
+        for (slot, &p) in wide.slots.iter().zip(&wide.prims) {
+            let t = &tris[p as usize];
+            let expected = crate::triangle::SoaTriangle::new([t.v0, t.v1, t.v2]);
+            assert_eq!(format!("{slot:?}"), format!("{expected:?}"), "{what}");
+        }
+        assert_eq!(wide.slots.len(), wide.prims.len());
+        for s in &wide.singles {
+            let expected = &wide.slots[s.first as usize];
+            assert_eq!(format!("{:?}", s.tri), format!("{expected:?}"), "{what}");
+        }
+        for p in &wide.packets {
+            let (first, count) = (p.first as usize, p.count as usize);
+            let expected = crate::triangle::Tri4::new(&wide.slots[first..first + count], p.first);
+            assert_eq!(format!("{p:?}"), format!("{expected:?}"), "{what}");
+        }
+    }
+
+    /// Leaves of 4 (beyond the CWBVH's 3-bit count): the leaves' slot ranges
+    /// tile the slots exactly, in order, every triangle once, each leaf inside
+    /// its box; and leaves of 4 do occur.
     #[test]
     fn leaves_of_four_tile_the_primitives() {
         let tris = mesh(90, 3000);
-        let bvh2 = ploc_bvh2(&tris, &params(BuildPreset::Medium));
-        let c = convert::bvh2_to_cwbvh(
-            &bvh2,
-            MAX_LEAF,
-            convert::LeafCost::PACKET,
-            convert::Emission::Cwbvh,
-        );
-        exact_boxes_inside_quantized(&c);
+        let w = wide(&tris, BuildPreset::Medium);
         let mut ranges = Vec::new();
-        for (n, children) in c.cwbvh.nodes.iter().zip(&c.children) {
-            for (k, &(offset, count)) in children.leaves.iter().enumerate() {
-                if count == 0 {
-                    continue;
-                }
-                assert!(count as u32 <= MAX_LEAF);
-                let first = (n.primitive_base_idx + offset as u32) as usize;
-                let b = &children.boxes[k];
-                for &i in &c.cwbvh.primitive_indices[first..first + count as usize] {
+        for n in &w.nodes {
+            for k in 0..8 {
+                let (lo, hi, child) = n.child(k);
+                let (first, count) = match child {
+                    Child::Empty | Child::Node(_) => continue,
+                    Child::Single(i) => (w.singles[i as usize].first, 1),
+                    Child::Packet(i) => (w.packets[i as usize].first, w.packets[i as usize].count),
+                };
+                assert!((1..=MAX_LEAF).contains(&count));
+                let (lo, hi) = (Vec3A::from(lo), Vec3A::from(hi));
+                for &i in &w.prims[first as usize..(first + count) as usize] {
                     let t = tris[i as usize].aabb();
-                    assert!(b.min.cmple(t.min).all() && t.max.cmple(b.max).all());
+                    assert!(lo.cmple(t.min).all() && t.max.cmple(hi).all());
                 }
-                ranges.push((first, count as usize));
+                ranges.push((first as usize, count as usize));
             }
         }
         ranges.sort_unstable();
@@ -935,7 +599,7 @@ mod tests {
             next += count;
         }
         assert_eq!(next, tris.len());
-        let mut seen = c.cwbvh.primitive_indices.clone();
+        let mut seen = w.prims.clone();
         seen.sort_unstable();
         assert!(seen.iter().copied().eq(0..tris.len() as u32));
         assert!(ranges.iter().any(|&(_, n)| n == 4), "no leaf of 4");
@@ -951,51 +615,67 @@ mod ploc_tests {
     use super::tests::mesh;
     use super::*;
 
-    /// The CWBVH's SAH of the module doc: (N, T) = (Σ internal child box half
-    /// areas, Σ leaf child half area × primitives), both over the root's.
-    fn sah(c: &Converted) -> (f64, f64) {
-        let root = c.cwbvh.total_aabb.half_area() as f64;
+    /// The wide BVH's SAH of the module doc: (N, T) = (Σ internal child box
+    /// half areas, Σ leaf child half area × primitives), both over the root's.
+    fn sah(w: &Wide) -> (f64, f64) {
+        let half_area = |lo: [f32; 3], hi: [f32; 3]| {
+            Aabb::new(Vec3A::from(lo), Vec3A::from(hi)).half_area() as f64
+        };
+        let mut root = Aabb::empty();
+        for k in 0..8 {
+            if let (lo, hi, Child::Node(_) | Child::Single(_) | Child::Packet(_)) =
+                w.nodes[0].child(k)
+            {
+                root = root.union(&Aabb::new(Vec3A::from(lo), Vec3A::from(hi)));
+            }
+        }
         let (mut n, mut t) = (0.0, 0.0);
-        for (node, children) in c.cwbvh.nodes.iter().zip(&c.children) {
+        for node in &w.nodes {
             for k in 0..8 {
-                if node.is_child_empty(k) {
-                    continue;
-                }
-                let a = children.boxes[k].half_area() as f64;
-                match children.leaves[k] {
-                    (_, 0) => n += a,
-                    (_, count) => t += a * count as f64,
+                let (lo, hi, child) = node.child(k);
+                match child {
+                    Child::Empty => {}
+                    Child::Node(_) => n += half_area(lo, hi),
+                    Child::Single(_) => t += half_area(lo, hi),
+                    Child::Packet(i) => t += half_area(lo, hi) * w.packets[i as usize].count as f64,
                 }
             }
         }
+        let root = root.half_area() as f64;
         (n / root, t / root)
     }
 
-    fn cwbvh_with(tris: &[Triangle], preset: BuildPreset, which: Ploc) -> Converted {
+    fn wide_with(tris: &[Triangle], preset: BuildPreset, which: Ploc) -> Wide {
         let config = params(preset);
-        convert::bvh2_to_cwbvh(
+        convert::bvh2_to_wide(
             &ploc_bvh2_with(tris, &config, which),
+            tris,
             config.max_prims_per_leaf.clamp(1, MAX_LEAF),
             convert::LeafCost::PACKET,
-            convert::Emission::Wide,
         )
     }
 
-    fn same(a: &Converted, b: &Converted, what: &str) {
-        assert!(a.cwbvh.nodes == b.cwbvh.nodes, "{what}: nodes differ");
-        assert_eq!(
-            a.cwbvh.primitive_indices, b.cwbvh.primitive_indices,
-            "{what}"
-        );
-        assert_eq!(a.children.len(), b.children.len(), "{what}");
-        for (x, y) in a.children.iter().zip(&b.children) {
-            assert_eq!(x.leaves, y.leaves, "{what}");
-            assert!(x.boxes == y.boxes, "{what}: child boxes differ");
-        }
+    /// `a` and `b` are the same wide BVH, bit for bit.
+    fn same(a: &Wide, b: &Wide, what: &str) {
+        let bits = |w: &Wide| {
+            let nodes: Vec<_> = w
+                .nodes
+                .iter()
+                .flat_map(|n| (0..8).map(|k| n.child(k)))
+                .map(|(lo, hi, child)| (lo.map(f32::to_bits), hi.map(f32::to_bits), child))
+                .collect();
+            nodes
+        };
+        assert!(bits(a) == bits(b), "{what}: nodes differ");
+        assert_eq!(a.prims, b.prims, "{what}");
+        assert_eq!(a.depth, b.depth, "{what}");
+        // The leaves and slots hold f32s only, printed exactly by Debug.
+        let text = |w: &Wide| format!("{:?} {:?} {:?}", w.singles, w.packets, w.slots);
+        assert!(text(a) == text(b), "{what}: leaves or slots differ");
     }
 
     /// The whole build (our PLOC, obvhs' reinsertion, our conversion) gives the
-    /// same CWBVH, bit for bit, with 1 and 3 rayon threads (the renderer
+    /// same wide BVH, bit for bit, with 1 and 3 rayon threads (the renderer
     /// promises the same image for any thread count), and the same as with
     /// obvhs' PLOC: hence the same SAH (printed for the module doc). 220 k
     /// triangles: every parallel path of the builder forks.
@@ -1008,8 +688,8 @@ mod ploc_tests {
                 .build()
                 .unwrap()
         };
-        let one = pool(1).install(|| cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours));
-        let three = pool(3).install(|| cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours));
+        let one = pool(1).install(|| wide_with(&tris, BuildPreset::Medium, Ploc::Ours));
+        let three = pool(3).install(|| wide_with(&tris, BuildPreset::Medium, Ploc::Ours));
         same(&one, &three, "1 vs 3 threads");
         let bvh2_one = pool(1).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)));
         let bvh2_three = pool(3).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)));
@@ -1022,8 +702,8 @@ mod ploc_tests {
             );
         }
         for preset in [BuildPreset::Fastest, BuildPreset::Fast, BuildPreset::Medium] {
-            let theirs = cwbvh_with(&tris, preset, Ploc::Obvhs);
-            let ours = cwbvh_with(&tris, preset, Ploc::Ours);
+            let theirs = wide_with(&tris, preset, Ploc::Obvhs);
+            let ours = wide_with(&tris, preset, Ploc::Ours);
             same(&ours, &theirs, &format!("{preset:?}: ours vs obvhs' PLOC"));
             eprintln!("{preset:?} mesh(300, 40000): (N, T) = {:?}", sah(&ours));
         }
@@ -1057,8 +737,8 @@ mod ploc_tests {
                 }
             })
             .collect();
-        let ours = cwbvh_with(&tris, BuildPreset::Medium, Ploc::Ours);
-        let theirs = cwbvh_with(&tris, BuildPreset::Medium, Ploc::Obvhs);
+        let ours = wide_with(&tris, BuildPreset::Medium, Ploc::Ours);
+        let theirs = wide_with(&tris, BuildPreset::Medium, Ploc::Obvhs);
         same(&ours, &theirs, "bunny");
         eprintln!("Medium bunny: (N, T) = {:?}", sah(&ours));
     }

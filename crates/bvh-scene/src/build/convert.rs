@@ -1,0 +1,660 @@
+//! BVH2 → wide BVH conversion: the dynamic program of Ylitie et al. 2017 (§4.1,
+//! "Wide BVH construction"; cost model as in obvhs' `Bvh2Converter`, after J.
+//! van Bergen's GPU-Raytracer), then the emission of the wide layout of
+//! `bvh.rs` ([`WideNode`]s, leaves, slot triangles) straight from the BVH2 and
+//! the program's decisions.
+//!
+//! The bottom-up pass keeps the per-node cost table on the stack of its
+//! recursion and only the 7 decisions (kind + split, one byte each) per BVH2
+//! node (8 bytes instead of obvhs' 56: 16 MB instead of 117 MB of fresh pages
+//! for 10⁶ triangles). It also counts what each choice would emit (wide nodes,
+//! one-triangle leaves, packets), so the emission knows, before it writes a
+//! subtree, where in the final arrays that subtree goes: the top levels fork
+//! (rayon) into disjoint parts of arrays allocated once at their final sizes,
+//! and every node, leaf and slot is written once, in place. The layout is
+//! obvhs' depth-first one (a node's internal children contiguous, allocated when
+//! the node is emitted), whatever the thread count.
+//!
+//! The tests check the emission against [`cwbvh`], the emission into obvhs'
+//! `CwBvh` format, which itself reproduces obvhs' `bvh2_to_cwbvh` bit for bit.
+
+use std::sync::{
+    Mutex, PoisonError,
+    atomic::{AtomicU64, Ordering},
+};
+
+use glam::Vec3A;
+use obvhs::{
+    aabb::Aabb,
+    bvh2::{Bvh2, node::Bvh2Node},
+    triangle::Triangle,
+};
+use rayon::iter::{IntoParallelIterator, ParallelExtend, ParallelIterator};
+
+use super::MAX_LEAF;
+use crate::{
+    bvh::{WideNode, advise_huge_pages, prefetch},
+    triangle::{Single, SoaTriangle, Tri4},
+};
+
+#[cfg(test)]
+pub(super) mod cwbvh;
+
+const LEAF: u8 = 0;
+const INTERNAL: u8 = 1;
+const DISTRIBUTE: u8 = 2;
+/// "No split found" (obvhs' `INVALID`), stored in 3 bits.
+const NONE: u8 = 7;
+/// BVH2 depth above which the bottom-up pass forks (2¹⁰ tasks) and records what
+/// each subtree emits; the emission forks where those records reach (the top
+/// three or so wide levels, up to a few hundred subtrees): enough for work
+/// stealing on any core count here, few enough that forking costs nothing
+/// measurable.
+const PAR_DEPTH: u32 = 10;
+
+fn pack(kind: u8, left: u8, right: u8) -> u8 {
+    kind | (left.min(NONE) << 2) | (right.min(NONE) << 5)
+}
+fn kind(d: u8) -> u8 {
+    d & 3
+}
+fn left(d: u8) -> usize {
+    ((d >> 2) & 7) as usize
+}
+fn right(d: u8) -> usize {
+    (d >> 5) as usize
+}
+/// The slot count index a split gives a child: NONE (no finite split: never for
+/// finite boxes) falls back to 0.
+fn slot(s: usize) -> usize {
+    if s >= 7 { 0 } else { s }
+}
+
+/// The SAH cost of a leaf of `n` primitives per unit of box half-area,
+/// relative to the cost of an 8-wide node visit (1).
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum LeafCost {
+    /// `c` per primitive: obvhs' model (c = 0.3), what its converter optimizes.
+    #[cfg(test)]
+    PerPrimitive(f32),
+    /// `single` for one triangle (the scalar test), `packet` per 4-wide
+    /// test of up to 4 triangles (the `Tri4` leaves of `bvh.rs`).
+    Packets { single: f32, packet: f32 },
+}
+
+impl LeafCost {
+    /// The traversal of `bvh.rs`, measured with callgrind on the bunny's
+    /// rays: a node visit (AVX test, ordering, stack) ≈ 90 instructions, a
+    /// scalar leaf ≈ 45, a packet leaf ≈ 65. Against obvhs' 0.3 per
+    /// primitive it cut the bunny's nodes 7,126 → 6,640 and its traversal
+    /// instructions by 1 % (primary and random rays); (0.6, 0.65) gave the
+    /// same: the tree is not sensitive to these weights. (Rechecked with
+    /// leaves of 4 under load 3: (0.5, 0.5), (0.5, 0.6), (0.5, 0.9),
+    /// (0.3, 0.6) and (0.7, 0.72) moved the node count by < 3 % and the
+    /// rays/s within the machine's noise.)
+    pub(crate) const PACKET: LeafCost = LeafCost::Packets {
+        single: 0.5,
+        packet: 0.72,
+    };
+
+    fn of(self, n: u32) -> f32 {
+        match self {
+            #[cfg(test)]
+            LeafCost::PerPrimitive(c) => n as f32 * c,
+            LeafCost::Packets { single, packet } => match n {
+                0 => 0.0,
+                1 => single,
+                n => packet * n.div_ceil(4) as f32,
+            },
+        }
+    }
+}
+
+/// A child of a wide node, as the emission hands it to [`WideNode::new`]:
+/// indices into the arrays of [`Wide`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Child {
+    Empty,
+    Node(u32),
+    Single(u32),
+    Packet(u32),
+}
+
+/// The wide BVH's arrays.
+pub(crate) struct Wide {
+    /// The root at 0.
+    pub(crate) nodes: Vec<WideNode>,
+    /// One-triangle leaves, in emission order (hence by slot).
+    pub(crate) singles: Vec<Single>,
+    /// Leaves of 2–4 triangles, in emission order (hence by first slot).
+    pub(crate) packets: Vec<Tri4>,
+    /// The input triangle of each slot (obvhs' `primitive_indices`).
+    pub(crate) prims: Vec<u32>,
+    /// The triangle of each slot.
+    pub(crate) slots: Vec<SoaTriangle>,
+    /// Levels of wide nodes (1 for a root without inner children).
+    pub(crate) depth: usize,
+}
+
+/// What part of the wide BVH a BVH2 subtree becomes: its wide nodes,
+/// one-triangle leaves and packets, in 32-bit lanes of one integer, so that
+/// the bottom-up pass adds all three with one addition. No lane carries into
+/// the next: each count is at most the subtree's primitive count, a `u32`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Counts(u128);
+
+impl Counts {
+    const NODE: Counts = Counts(1);
+    const SINGLE: Counts = Counts(1 << 32);
+    const PACKET: Counts = Counts(1 << 64);
+
+    /// One leaf of `prims` primitives.
+    fn leaf(prims: u32) -> Counts {
+        if prims == 1 {
+            Counts::SINGLE
+        } else {
+            Counts::PACKET
+        }
+    }
+
+    fn nodes(self) -> usize {
+        self.0 as u32 as usize
+    }
+
+    fn singles(self) -> usize {
+        (self.0 >> 32) as u32 as usize
+    }
+
+    fn packets(self) -> usize {
+        (self.0 >> 64) as u32 as usize
+    }
+}
+
+impl std::ops::Add for Counts {
+    type Output = Counts;
+    fn add(self, o: Counts) -> Counts {
+        Counts(self.0 + o.0)
+    }
+}
+
+/// A BVH2 subtree emitted as a wide node: its counts (the node included) and
+/// its primitives.
+#[derive(Clone, Copy, Debug)]
+struct Subtree {
+    counts: Counts,
+    prims: u32,
+}
+
+/// What the bottom-up pass returns for a BVH2 node: for index i = i + 1 wide
+/// slots given to the node, the subtree's cost and what it emits; its
+/// primitive count.
+struct Cost {
+    costs: [f32; 7],
+    counts: [Counts; 7],
+    /// What the node emits as a wide node.
+    as_node: Counts,
+    prims: u32,
+}
+
+struct Converter<'a> {
+    nodes: &'a [Bvh2Node],
+    primitive_indices: &'a [u32],
+    /// 7 decisions per BVH2 node, one byte each. Atomics only so that the
+    /// parallel recursion can write disjoint entries safely (relaxed: the
+    /// fork/join orders them).
+    decisions: Vec<AtomicU64>,
+    /// The BVH2 nodes above [`PAR_DEPTH`] as wide nodes (for the emission's
+    /// forks), in no particular order.
+    top: Mutex<Vec<(u32, Subtree)>>,
+    max_prims: u32,
+    leaf_cost: LeafCost,
+}
+
+impl<'a> Converter<'a> {
+    fn new(bvh2: &'a Bvh2, max_prims: u32, leaf_cost: LeafCost) -> Self {
+        Converter {
+            nodes: &bvh2.nodes,
+            primitive_indices: &bvh2.primitive_indices,
+            decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
+            top: Mutex::new(Vec::new()),
+            max_prims,
+            leaf_cost,
+        }
+    }
+
+    fn decision(&self, node: usize, i: usize) -> u8 {
+        (self.decisions[node].load(Ordering::Relaxed) >> (8 * i)) as u8
+    }
+
+    #[inline(always)]
+    fn record(&self, id: usize, depth: u32, subtree: Subtree) {
+        if depth < PAR_DEPTH {
+            // A panic elsewhere cannot leave the list half-written: push is
+            // the only operation under the lock.
+            let mut top = self.top.lock().unwrap_or_else(PoisonError::into_inner);
+            top.push((id as u32, subtree));
+        }
+    }
+
+    /// Bottom-up pass: the cost of the subtree at `id` as the root of a wide
+    /// node split into 1…7 slots (index i = i + 1 slots), what it then
+    /// emits, and its primitive count.
+    fn cost(&self, id: usize, depth: u32) -> Cost {
+        let node = &self.nodes[id];
+        let half_area = node.aabb().half_area();
+        if node.is_leaf() {
+            // All seven decisions LEAF (= 0): the stored zero already says so.
+            self.decisions[id].store(0, Ordering::Relaxed);
+            let leaf = Counts::leaf(node.prim_count);
+            let as_node = Counts::NODE + leaf;
+            self.record(
+                id,
+                depth,
+                Subtree {
+                    counts: as_node,
+                    prims: node.prim_count,
+                },
+            );
+            return Cost {
+                costs: [half_area * self.leaf_cost.of(node.prim_count); 7],
+                counts: [leaf; 7],
+                as_node,
+                prims: node.prim_count,
+            };
+        }
+        let l = node.first_index as usize;
+        // The grandchildren: the right pair is needed only after the whole
+        // left subtree, by which time it has arrived.
+        for c in &self.nodes[l..l + 2] {
+            if !c.is_leaf() {
+                prefetch(&self.nodes[c.first_index as usize]);
+            }
+        }
+        let (lc, rc) = if depth < PAR_DEPTH {
+            rayon::join(|| self.cost(l, depth + 1), || self.cost(l + 1, depth + 1))
+        } else {
+            (self.cost(l, depth + 1), self.cost(l + 1, depth + 1))
+        };
+        let n = lc.prims + rc.prims;
+        let mut costs = [0.0f32; 7];
+        let mut decisions = [0u8; 7];
+        let cost_leaf = if n <= self.max_prims {
+            half_area * self.leaf_cost.of(n)
+        } else {
+            f32::INFINITY
+        };
+        let (mut best, mut dl, mut dr) = (f32::INFINITY, NONE, NONE);
+        for k in 0..7 {
+            let c = lc.costs[k] + rc.costs[6 - k];
+            if c < best {
+                (best, dl, dr) = (c, k as u8, 6 - k as u8);
+            }
+        }
+        let cost_internal = best + half_area;
+        (costs[0], decisions[0]) = if cost_leaf < cost_internal {
+            (cost_leaf, pack(LEAF, dl, dr))
+        } else {
+            (cost_internal, pack(INTERNAL, dl, dr))
+        };
+        // What `children` and the emission make of each decision: a split
+        // hands the two children their slots; a child not split further is
+        // one wide child, an inner node or a leaf as its decision 0 says.
+        let as_node = Counts::NODE + lc.counts[slot(dl as usize)] + rc.counts[slot(dr as usize)];
+        let mut counts = [if kind(decisions[0]) == INTERNAL {
+            as_node
+        } else {
+            Counts::leaf(n)
+        }; 7];
+        for i in 1..7 {
+            let (mut best, mut dl, mut dr) = (costs[i - 1], NONE, NONE);
+            for k in 0..i {
+                let c = lc.costs[k] + rc.costs[i - k - 1];
+                if c < best {
+                    (best, dl, dr) = (c, k as u8, (i - k - 1) as u8);
+                }
+            }
+            (costs[i], decisions[i], counts[i]) = if dl != NONE {
+                let split = lc.counts[dl as usize] + rc.counts[dr as usize];
+                (best, pack(DISTRIBUTE, dl, dr), split)
+            } else {
+                (costs[i - 1], decisions[i - 1], counts[i - 1])
+            };
+        }
+        let mut word = 0u64;
+        for (i, d) in decisions.iter().enumerate() {
+            word |= (*d as u64) << (8 * i);
+        }
+        self.decisions[id].store(word, Ordering::Relaxed);
+
+        self.record(
+            id,
+            depth,
+            Subtree {
+                counts: as_node,
+                prims: n,
+            },
+        );
+        Cost {
+            costs,
+            counts,
+            as_node,
+            prims: n,
+        }
+    }
+
+    /// The BVH2 nodes that become the children of the wide node at `id`.
+    fn children(&self, id: usize, children: &mut [u32; 8], count: &mut usize, i: usize) {
+        let node = &self.nodes[id];
+        if node.is_leaf() {
+            children[*count] = id as u32;
+            *count += 1;
+            return;
+        }
+        let d = self.decision(id, i);
+        for (child, slot) in [
+            (node.first_index as usize, slot(left(d))),
+            (node.first_index as usize + 1, slot(right(d))),
+        ] {
+            if kind(self.decision(child, slot)) == DISTRIBUTE {
+                self.children(child, children, count, slot);
+            } else {
+                children[*count] = child as u32;
+                *count += 1;
+            }
+        }
+    }
+
+    /// Calls `f` with the primitives under `id`, left to right.
+    fn primitives(&self, id: usize, f: &mut impl FnMut(u32)) {
+        let node = &self.nodes[id];
+        if node.is_leaf() {
+            let first = node.first_index as usize;
+            for &p in &self.primitive_indices[first..first + node.prim_count as usize] {
+                f(p);
+            }
+        } else {
+            self.primitives(node.first_index as usize, f);
+            self.primitives(node.first_index as usize + 1, f);
+        }
+    }
+
+    /// Whether the BVH2 node `id`, as a child of a wide node, is an inner one.
+    fn is_inner(&self, id: u32) -> bool {
+        kind(self.decision(id as usize, 0)) == INTERNAL
+    }
+}
+
+/// The wide BVH of `bvh2` over `triangles` (indexed by its primitives), leaves
+/// of at most `max_prims` (≤ [`MAX_LEAF`]) triangles.
+pub(super) fn bvh2_to_wide(
+    bvh2: &Bvh2,
+    triangles: &[Triangle],
+    max_prims: u32,
+    leaf_cost: LeafCost,
+) -> Wide {
+    debug_assert!((1..=MAX_LEAF).contains(&max_prims));
+    if bvh2.nodes.is_empty() {
+        return Wide {
+            nodes: Vec::new(),
+            singles: Vec::new(),
+            packets: Vec::new(),
+            prims: Vec::new(),
+            slots: Vec::new(),
+            depth: 1,
+        };
+    }
+    let mut conv = Converter::new(bvh2, max_prims, leaf_cost);
+    let cost = conv.cost(0, 0);
+    let root = Subtree {
+        counts: cost.as_node,
+        prims: cost.prims,
+    };
+    let mut top = std::mem::take(conv.top.get_mut().unwrap_or_else(PoisonError::into_inner));
+    top.sort_unstable_by_key(|&(id, _)| id);
+    let emitter = Emitter {
+        conv: &conv,
+        triangles,
+        top,
+    };
+
+    // Allocated at their final sizes; the traversal's arrays advised before they
+    // are written (in parallel, in place), so that their pages are faulted in huge.
+    let tri = SoaTriangle::new([Vec3A::ZERO; 3]);
+    let mut nodes = filled(
+        root.counts.nodes(),
+        WideNode::new(&[Aabb::empty(); 8], &[Child::Empty; 8]),
+        Pages::Huge,
+    );
+    let mut singles = filled(root.counts.singles(), Single { first: 0, tri }, Pages::Huge);
+    let mut packets = filled(root.counts.packets(), Tri4::new(&[tri], 0), Pages::Huge);
+    let mut prims = vec![0u32; root.prims as usize];
+    let mut slots = filled(root.prims as usize, tri, Pages::Small);
+
+    // The root counts itself: `nodes` is not empty.
+    let (root_node, descendants) = nodes.split_at_mut(1);
+    let mut dest = Dest {
+        nodes: Region::new(descendants, 1),
+        prims: Region::new(&mut prims, 0),
+        slots: Region::new(&mut slots, 0),
+        singles: Region::new(&mut singles, 0),
+        packets: Region::new(&mut packets, 0),
+    };
+    let depth;
+    (root_node[0], depth) = emitter.node(0, &mut dest, true);
+    debug_assert!(dest.is_empty(), "the counts disagree with the emission");
+    Wide {
+        nodes,
+        singles,
+        packets,
+        prims,
+        slots,
+        depth,
+    }
+}
+
+/// How an output buffer's pages are backed.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Pages {
+    /// Huge pages advised ([`advise_huge_pages`]): what the traversal reads.
+    Huge,
+    /// The default: the slot triangles (never advised before either; read by
+    /// the brute-force and alpha-mask paths, not the wide traversal).
+    /// Advising them too, 5 alternating runs at load 6 on the 10⁶-triangle
+    /// sphere: the fill took 36–352 ms against 49–56 ms (the kernel
+    /// compacting memory for 24 more huge pages).
+    Small,
+}
+
+/// `len` copies of `value`, written in parallel (the emission overwrites
+/// them; the fill is where the fresh pages are faulted in, on every thread).
+fn filled<T: Clone + Send + Sync>(len: usize, value: T, pages: Pages) -> Vec<T> {
+    let mut v = Vec::with_capacity(len);
+    if pages == Pages::Huge {
+        advise_huge_pages(&v);
+    }
+    v.par_extend(rayon::iter::repeat_n(value, len));
+    v
+}
+
+/// The part of an output array not yet handed out: `items[0]` is element
+/// `base` of the array.
+struct Region<'a, T> {
+    items: &'a mut [T],
+    base: usize,
+}
+
+impl<'a, T> Region<'a, T> {
+    fn new(items: &'a mut [T], base: usize) -> Self {
+        Region { items, base }
+    }
+
+    /// The next `len` elements.
+    fn take(&mut self, len: usize) -> Region<'a, T> {
+        let (head, tail) = std::mem::take(&mut self.items).split_at_mut(len);
+        let taken = Region::new(head, self.base);
+        (self.items, self.base) = (tail, self.base + len);
+        taken
+    }
+
+    /// Writes `value` to the next element; its index in the array.
+    fn push(&mut self, value: T) -> u32 {
+        let next = self.take(1);
+        next.items[0] = value;
+        next.base as u32
+    }
+}
+
+/// Where the emission writes: the unwritten parts of the output arrays, each
+/// from the emission's current position on.
+struct Dest<'a> {
+    nodes: Region<'a, WideNode>,
+    prims: Region<'a, u32>,
+    slots: Region<'a, SoaTriangle>,
+    singles: Region<'a, Single>,
+    packets: Region<'a, Tri4>,
+}
+
+impl<'a> Dest<'a> {
+    /// The parts of the arrays the wide subtree `s` writes, whose root is
+    /// already allocated.
+    fn take(&mut self, s: &Subtree) -> Dest<'a> {
+        Dest {
+            nodes: self.nodes.take(s.counts.nodes() - 1),
+            prims: self.prims.take(s.prims as usize),
+            slots: self.slots.take(s.prims as usize),
+            singles: self.singles.take(s.counts.singles()),
+            packets: self.packets.take(s.counts.packets()),
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.nodes.items.is_empty()
+            && self.prims.items.is_empty()
+            && self.slots.items.is_empty()
+            && self.singles.items.is_empty()
+            && self.packets.items.is_empty()
+    }
+}
+
+/// The top-down pass.
+struct Emitter<'a> {
+    conv: &'a Converter<'a>,
+    triangles: &'a [Triangle],
+    /// [`Converter::top`], sorted by BVH2 node.
+    top: Vec<(u32, Subtree)>,
+}
+
+impl Emitter<'_> {
+    fn subtree(&self, id: usize) -> Option<Subtree> {
+        let i = self.top.binary_search_by_key(&(id as u32), |e| e.0).ok()?;
+        Some(self.top[i].1)
+    }
+
+    /// Emits the wide node of BVH2 node `id` and its subtree into `dest`;
+    /// returns the node (its slot is its parent's to write) and the subtree's
+    /// depth. `recorded`: `id` is among the recorded top nodes (otherwise so
+    /// are none of its descendants), so its children's subtrees may be.
+    fn node(&self, id: usize, dest: &mut Dest<'_>, recorded: bool) -> (WideNode, usize) {
+        let conv = self.conv;
+        let mut children = [u32::MAX; 8];
+        let mut count = 0;
+        conv.children(id, &mut children, &mut count, 0);
+        let children = &children[..count];
+        let inner_count = children.iter().filter(|&&c| conv.is_inner(c)).count();
+        // The leaf children's subtrees are walked one after the other for
+        // their primitives: start loading all their first levels now.
+        for &c in children {
+            let node = &conv.nodes[c as usize];
+            if !node.is_leaf() && !conv.is_inner(c) {
+                prefetch(&conv.nodes[node.first_index as usize]);
+            }
+        }
+        // The inner children, contiguous, then their subtrees.
+        let block = dest.nodes.take(inner_count);
+        let mut boxes = [Aabb::empty(); 8];
+        let mut refs = [Child::Empty; 8];
+        let mut inner = [0usize; 8];
+        let mut k = 0;
+        for (i, &c) in children.iter().enumerate() {
+            boxes[i] = *conv.nodes[c as usize].aabb();
+            refs[i] = if conv.is_inner(c) {
+                inner[k] = c as usize;
+                k += 1;
+                Child::Node((block.base + k - 1) as u32)
+            } else {
+                self.leaf(c as usize, dest)
+            };
+        }
+        let node = WideNode::new(&boxes, &refs);
+        let inner = &inner[..k];
+
+        let subtrees: Option<Vec<Subtree>> = if recorded && k > 1 {
+            inner.iter().map(|&c| self.subtree(c)).collect()
+        } else {
+            None
+        };
+        let depth = if let Some(subtrees) = subtrees {
+            // Each subtree into its own part of the arrays, in parallel.
+            let tasks: Vec<_> = inner
+                .iter()
+                .zip(&subtrees)
+                .zip(block.items.iter_mut())
+                .map(|((&c, s), slot)| (c, dest.take(s), slot))
+                .collect();
+            tasks
+                .into_par_iter()
+                .map(|(c, mut sub, slot)| {
+                    let depth;
+                    (*slot, depth) = self.node(c, &mut sub, true);
+                    debug_assert!(sub.is_empty(), "the counts disagree with the emission");
+                    depth
+                })
+                .max()
+        } else {
+            // Each inner child's children and their decisions, read when
+            // that child is emitted: after its elder siblings' subtrees.
+            for &c in inner {
+                let first = conv.nodes[c].first_index as usize;
+                prefetch(&conv.nodes[first]);
+                prefetch(&conv.decisions[first]);
+            }
+            inner
+                .iter()
+                .zip(block.items.iter_mut())
+                .map(|(&c, slot)| {
+                    let depth;
+                    (*slot, depth) = self.node(c, dest, recorded);
+                    depth
+                })
+                .max()
+        };
+        (node, depth.unwrap_or(0) + 1)
+    }
+
+    /// Emits the primitives under BVH2 node `id` as one leaf: their slots, and
+    /// a [`Single`] or a packet.
+    fn leaf(&self, id: usize, dest: &mut Dest<'_>) -> Child {
+        let mut prims = [0u32; MAX_LEAF as usize];
+        let mut n = 0;
+        self.conv.primitives(id, &mut |p| {
+            prims[n] = p;
+            n += 1;
+        });
+        let prims = &prims[..n];
+        dest.prims.take(n).items.copy_from_slice(prims);
+        let slots = dest.slots.take(n);
+        for (slot, &p) in slots.items.iter_mut().zip(prims) {
+            let t = &self.triangles[p as usize];
+            *slot = SoaTriangle::new([t.v0, t.v1, t.v2]);
+        }
+        let first = slots.base as u32;
+        if n == 1 {
+            Child::Single(dest.singles.push(Single {
+                first,
+                tri: slots.items[0],
+            }))
+        } else {
+            Child::Packet(dest.packets.push(Tri4::new(slots.items, first)))
+        }
+    }
+}
