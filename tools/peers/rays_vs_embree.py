@@ -64,6 +64,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3, help="best of N for `render rays`")
     ap.add_argument("--only", default="", help="comma list of mesh names (bunny, cornell-box, sphere-1m)")
     ap.add_argument("--log", default="/work/peers-out/rays_vs_embree.jsonl")
+    ap.add_argument("--project-args", default="",
+                    help="extra arguments for `render rays`, e.g. \"--walk single\" (one ray at a time)")
     a = ap.parse_args(argv)
 
     if not os.path.isfile(a.sphere):
@@ -98,7 +100,7 @@ def main(argv=None):
                 best = None
                 for _ in range(a.repeat):
                     r = json_lines(sh([a.render, "rays", mesh, "--rays", ray_file, "--hits", hits,
-                                       "--threads", str(t)]).stdout)[-1]
+                                       "--threads", str(t)] + a.project_args.split()).stdout)[-1]
                     if best is None or r["rays_per_s"] > best["rays_per_s"]:
                         best = r
                 ours[str(t)] = best
