@@ -90,6 +90,23 @@
 //! 15 %), and leaves of several packets (fewer nodes again, but the extra loop
 //! cost more than it saved).
 //!
+//! Many rays at once (2026-12-15; same hits bit for bit as the single-ray
+//! queries, tested against them): [`Scene::intersect_primitives`] interleaves
+//! [`STREAM_WALKS`] = 4 single-ray walks, a node or leaf visit each in turn, so
+//! that one ray's cache misses overlap with the others' work. On the peers'
+//! random rays into the 10⁶-triangle sphere, 1 thread: 1.52–1.58 → 2.13–2.18 M
+//! rays per CPU-second (2 walks: 1.9–2.0; 6 and 8: no better than 4), bunny
+//! random +5 %; but coherent rays lose 17–20 % (+22 % instructions: the walks'
+//! state lives in memory) and so do rays into a scene that fits in cache
+//! (Cornell box random −25 %), which is why `render rays --walk auto`
+//! interleaves only incoherent chunks of large scenes. [`Scene::intersect_packet`]
+//! and [`Scene::occluded_packet`] walk up to [`PACKET_LANES`] = 8 rays as one
+//! packet (`bvh/packet.rs` module docs): on the Cornell box, 8
+//! neighbouring pixels' camera rays 14.0 → 24.5 M rays/s closest-hit and
+//! 16.4 → 37.2 occlusion (criterion, 1 thread), but diverging rays cost more
+//! than alone (diffuse bounces: 9.2 → 8.0 closest-hit), so the path tracer,
+//! whose paths of a pixel diverge after the first bounce, does not use them.
+//!
 //! Robustness measures found by the brute-force tests: primitive boxes are
 //! padded by `8u·(C + D)` (grazing rays missed flat boxes), and the BVH lives in a
 //! frame scaled by an exact power of two (obvhs' BVH2 traversal and the

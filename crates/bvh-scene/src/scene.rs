@@ -427,8 +427,11 @@ impl Scene {
     /// bit, whatever rays share a call. The rays are traced together, up to
     /// [`PACKET_LANES`] at a time (one walk of the tree, each leaf triangle
     /// tested against all of them in SIMD lanes), so that a batch of rays
-    /// (e.g. the paths of one pixel) shares each node and triangle fetch; on
-    /// CPUs without AVX, and in scenes with alpha-masked materials, ray by ray.
+    /// shares each node and triangle fetch; on CPUs without AVX, and in scenes
+    /// with alpha-masked materials, ray by ray. Worth it for coherent rays
+    /// (camera rays of neighbouring pixels on the Cornell box: 1.75× the rays/s
+    /// of one at a time); rays that diverge cost more than alone (the packet
+    /// walks the union of their paths: diffuse bounces 0.87×).
     pub fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
         let n = rays.len().min(hits.len());
         let (rays, hits) = (&rays[..n], &mut hits[..n]);
@@ -905,8 +908,10 @@ impl Job for Occluded<'_> {
     }
 }
 
-/// Traversals [`Scene::intersect_primitives`] interleaves. Measured on the
-/// 10⁶-triangle sphere's random rays (`render rays`, see the README): 2.
+/// Traversals [`Scene::intersect_primitives`] interleaves. On the
+/// 10⁶-triangle sphere's random rays (`render rays`, 1 thread, rays per
+/// CPU-second against 1.52–1.58 M one at a time): 2 walks 1.88–1.99 M, 3
+/// 2.01–2.10, 4 2.10–2.18, 6 and 8 1.89–2.24 (no better).
 pub const STREAM_WALKS: usize = 4;
 
 /// [`Scene::intersect_primitives`].

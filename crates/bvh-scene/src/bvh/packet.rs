@@ -11,9 +11,17 @@
 //! register); each leaf triangle is tested against all rays of the packet at
 //! once, one ray per lane, with the watertight test of [`crate::triangle`]
 //! (Woop, Benthin, Wald 2013), whose per-ray axis permutation becomes two
-//! blends per coordinate. On a scene of a few dozen triangles (the Cornell
-//! box), where every ray tests most leaves, that is the difference: one
-//! triangle's 9 loads and ~60 operations serve 8 rays instead of one.
+//! blends per coordinate: one triangle's 9 loads and ≈ 90 operations serve 8
+//! rays. Leaves that only one or two of the rays reach are tested ray by ray
+//! instead ([`PER_RAY_UP_TO`]).
+//!
+//! Measured (criterion `traversal` bench, Cornell box, 1 thread, packets of 8
+//! consecutive rays): camera rays of neighbouring pixels 14.0 → 24.5 M rays/s
+//! closest-hit, 16.4 → 37.2 occlusion; diffuse bounces off neighbouring
+//! points (directions spread over the hemisphere) 9.2 → 8.0 closest-hit, 10.6
+//! → 14.4 occlusion: a packet of diverging rays walks the union of their
+//! paths, and its rays then use 30 % of the lanes of a leaf test (counted: 2.5
+//! rays per leaf visit). Use it for coherent rays.
 //!
 //! Results equal the single-ray traversal's, bit for bit: every lane performs
 //! the scalar test's IEEE operations in the same order (the operand order of
@@ -505,9 +513,10 @@ struct Leaf<'a> {
 /// Rays at or below which a leaf of `count` triangles is tested ray by ray
 /// (each ray's whole leaf in the single-ray test's lanes, [`ShearedRay::intersect4`],
 /// or one scalar test for a one-triangle leaf) rather than triangle by
-/// triangle across the packet's lanes. By instruction counts (callgrind): the
-/// 8-lane test of one triangle costs about as much as one ray's 4-lane test
-/// of a whole packet, and two scalar tests.
+/// triangle across the packet's lanes. Chosen by operation counts (not
+/// tuned): the 8-lane test of one triangle (≈ 90 operations: 9 broadcasts,
+/// 18 blends for the rays' axis permutations, the test itself) costs about as
+/// much as one ray's 4-lane test of a whole packet, or two scalar tests.
 const PER_RAY_UP_TO: [u32; 5] = [0, 2, 2, 3, 4];
 
 impl Leaf<'_> {
