@@ -17,7 +17,7 @@ use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 mod packet;
 
 #[cfg(target_arch = "x86_64")]
-pub(crate) use packet::{PacketHit, PacketJob};
+pub(crate) use packet::PacketJob;
 
 use crate::{
     BuildPreset, build,
@@ -353,6 +353,15 @@ impl Isa {
         }
         Isa::Portable
     }
+}
+
+/// A closest hit found by the packet traversal, in the BVH frame.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PacketHit {
+    pub(crate) slot: usize,
+    pub(crate) t: f32,
+    /// Barycentrics of v1, v2 (as the single-ray traversal's `Found::bary`).
+    pub(crate) bary: Vec2,
 }
 
 /// A hit found by a traversal.

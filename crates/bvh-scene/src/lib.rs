@@ -99,8 +99,10 @@
 //! random +5 %; but coherent rays lose 17–20 % (+22 % instructions: the walks'
 //! state lives in memory) and so do rays into a scene that fits in cache
 //! (Cornell box random −25 %), which is why `render rays --walk auto`
-//! interleaves only incoherent chunks of large scenes. [`Scene::intersect_packet`]
-//! and [`Scene::occluded_packet`] walk up to [`PACKET_LANES`] = 8 rays as one
+//! interleaves only incoherent chunks of large scenes. [`Scene::intersect_packet`],
+//! [`Scene::intersect_primitive_packet`] (`render rays`' camera rays: sphere
+//! +13 %, 9.1–9.4 → 10.5–10.7 M rays/s, 1 thread) and
+//! [`Scene::occluded_packet`] walk up to [`PACKET_LANES`] = 8 rays as one
 //! packet (`bvh/packet.rs` module docs): on the Cornell box, 8
 //! neighbouring pixels' camera rays 14.0 → 24.5 M rays/s closest-hit and
 //! 16.4 → 37.2 occlusion (criterion, 1 thread), but diverging rays cost more

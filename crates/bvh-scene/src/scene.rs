@@ -8,9 +8,10 @@ use obvhs::triangle::Triangle;
 
 use std::mem::MaybeUninit;
 
+use crate::bvh::PacketHit;
 use crate::bvh::{Accel, BvhLayout, Entry, Job, NodeRay, NodeTest, Primitives, Query, STACK, Walk};
 #[cfg(target_arch = "x86_64")]
-use crate::bvh::{PacketHit, PacketJob, WideBvh};
+use crate::bvh::{PacketJob, WideBvh};
 use crate::load::{self, Geometry, TriRecord};
 use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4, closest_in_order};
 use crate::{
@@ -433,6 +434,42 @@ impl Scene {
     /// of one at a time); rays that diverge cost more than alone (the packet
     /// walks the union of their paths: diffuse bounces 0.87×).
     pub fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        self.closest_packets(
+            rays,
+            hits,
+            |s, r, f| s.make_hit(r, f.bary, f.slot, f.t),
+            Scene::intersect,
+        );
+    }
+
+    /// [`Scene::intersect_primitive`] of each ray of `rays` into the same
+    /// position of `hits`, traced in packets as [`Scene::intersect_packet`]
+    /// (without the shading data): for coherent rays, such as a ray file's
+    /// camera rays.
+    pub fn intersect_primitive_packet(&self, rays: &[Ray], hits: &mut [Option<PrimitiveHit>]) {
+        self.closest_packets(
+            rays,
+            hits,
+            |s, _, f| PrimitiveHit {
+                t: f.t / s.scale,
+                barycentrics: f.bary,
+                primitive: s.tri_of_slot(f.slot) as u32,
+            },
+            Scene::intersect_primitive,
+        );
+    }
+
+    /// The packet queries' loop: packets of [`PACKET_LANES`] rays, whose hits
+    /// `make` turns into `O`s (from the ray in the BVH frame), or `single` on
+    /// each ray where packets are not traced.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+    fn closest_packets<O>(
+        &self,
+        rays: &[Ray],
+        hits: &mut [Option<O>],
+        make: impl Fn(&Scene, &Ray, PacketHit) -> O + Copy,
+        single: impl Fn(&Scene, &Ray) -> Option<O>,
+    ) {
         let n = rays.len().min(hits.len());
         let (rays, hits) = (&rays[..n], &mut hits[..n]);
         #[cfg(target_arch = "x86_64")]
@@ -440,12 +477,12 @@ impl Scene {
             && let Some(bvh) = self.accel.packet_bvh()
         {
             for (rays, hits) in rays.chunks(PACKET_LANES).zip(hits.chunks_mut(PACKET_LANES)) {
-                bvh.run_packet(IntersectPacket(self, rays, hits));
+                bvh.run_packet(IntersectPacket(self, rays, hits, make));
             }
             return;
         }
         for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
-            *hit = self.intersect(ray);
+            *hit = single(self, ray);
         }
     }
 
@@ -1012,15 +1049,17 @@ impl Job for IntersectStream<'_> {
 
 /// [`Scene::intersect_packet`] of at most [`PACKET_LANES`] rays.
 #[cfg(target_arch = "x86_64")]
-struct IntersectPacket<'a>(&'a Scene, &'a [Ray], &'a mut [Option<Hit>]);
+struct IntersectPacket<'a, O, F>(&'a Scene, &'a [Ray], &'a mut [Option<O>], F);
 
 #[cfg(target_arch = "x86_64")]
-impl PacketJob for IntersectPacket<'_> {
+impl<O, F: Fn(&Scene, &Ray, PacketHit) -> O> PacketJob for IntersectPacket<'_, O, F> {
     type Output = ();
 
+    /// `F` makes the caller's hit from the ray (in the BVH frame) and the
+    /// packet's hit.
     #[inline(always)]
     fn run(self, bvh: &WideBvh) {
-        let IntersectPacket(scene, rays, hits) = self;
+        let IntersectPacket(scene, rays, hits, make) = self;
         let n = rays.len().min(hits.len()).min(PACKET_LANES);
         if n == 0 {
             return;
@@ -1033,7 +1072,7 @@ impl PacketJob for IntersectPacket<'_> {
         // SAFETY: `PacketJob::run` runs inside `run_packet`'s AVX function.
         unsafe { bvh.closest_packet(&r[..n], &sheared[..n], &mut found[..n]) };
         for ((hit, f), r) in hits[..n].iter_mut().zip(&found).zip(&r) {
-            *hit = f.map(|f: PacketHit| scene.make_hit(r, f.bary, f.slot, f.t));
+            *hit = f.map(|f: PacketHit| make(scene, r, f));
         }
     }
 }

@@ -1,4 +1,5 @@
-//! The packet queries (`Scene::intersect_packet`, `Scene::occluded_packet`)
+//! The packet queries (`Scene::intersect_packet`, `intersect_primitive_packet`,
+//! `occluded_packet`)
 //! and the interleaved stream (`Scene::intersect_primitives`) against the
 //! single-ray ones, bit for bit: every field of every hit, and
 //! every occlusion answer, for packets of every size, coherent (one origin,
@@ -180,6 +181,12 @@ fn check(scene: &Scene, targets: &[Vec3], what: &str, seed: u64) -> (usize, usiz
     let mut rng = Rng::new(seed ^ 0xabcd);
     let size = (Vec3::from(scene.bounds.max) - Vec3::from(scene.bounds.min)).length();
     for rays in batches(scene, targets, seed) {
+        let mut prims = vec![None; rays.len()];
+        scene.intersect_primitive_packet(&rays, &mut prims);
+        for (r, p) in rays.iter().zip(&prims) {
+            let single = scene.intersect_primitive(r);
+            assert_eq!(format!("{p:?}"), format!("{single:?}"), "{what}: ray {r:?}");
+        }
         let mut packet = vec![None; rays.len()];
         scene.intersect_packet(&rays, &mut packet);
         for (r, p) in rays.iter().zip(&packet) {

@@ -592,7 +592,7 @@ fn rays_traces_a_ray_file_into_hits() {
     assert_eq!((t(1), id(1)), (f32::INFINITY, u32::MAX), "miss encoding");
 
     // Every walk mode writes the same hits.
-    for walk in ["single", "interleaved", "auto"] {
+    for walk in ["single", "interleaved", "packet", "auto"] {
         let out = dir.join(format!("two-{walk}.hits"));
         let o = render(&[
             "rays",

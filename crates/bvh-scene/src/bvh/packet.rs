@@ -37,26 +37,16 @@
 use std::arch::x86_64::*;
 use std::mem::MaybeUninit;
 
-use glam::Vec2;
 use obvhs::ray::Ray;
 
 use super::{
-    Avx, AvxRay, ChildRef, Isa, NodeRay, NodeTest, Query, STACK, WideBvh, avx_node_lanes,
-    farthest_first,
+    Avx, AvxRay, ChildRef, Isa, NodeRay, NodeTest, PacketHit, Query, STACK, WideBvh,
+    avx_node_lanes, farthest_first,
 };
 use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4};
 
 /// Rays in a packet: the lanes of an AVX register.
 pub(crate) const LANES: usize = 8;
-
-/// A closest hit found by the packet traversal, in the BVH frame.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct PacketHit {
-    pub(crate) slot: usize,
-    pub(crate) t: f32,
-    /// Barycentrics of v1, v2 (as the single-ray traversal's `Found::bary`).
-    pub(crate) bary: Vec2,
-}
 
 /// A packet query generic over nothing but the BVH, run by
 /// [`WideBvh::run_packet`] inside one AVX-compiled function (so the caller's

@@ -3,9 +3,8 @@
 //! (`../shared/peers/README.md`). Only the tracing is timed, after the build:
 //! the clock covers the closest-hit query of every ray (the query Embree's
 //! `rtcIntersect1` answers: distance and primitive, in the engine's own
-//! numbering; by default two rays' traversals interleaved per thread,
-//! `Scene::intersect_primitives`, or one ray at a time with `--walk single`,
-//! `Scene::intersect_primitive`: the same hits), and stops before the hits are renumbered to the soup's
+//! numbering; `--walk` chooses packets, interleaved walks or one ray at a
+//! time, with the same hits), and stops before the hits are renumbered to the soup's
 //! triangle order of the file format (`Scene::source_triangle`, one table
 //! read per hit: ≈ 4 % of the time of the 10⁶-triangle sphere's random rays,
 //! whose reads of the 4 MiB table miss the cache) and written.
@@ -103,7 +102,7 @@ fn process_cpu_ns() -> Option<u64> {
 const CHUNK: usize = 1024;
 
 /// `--walk auto`: the mean cosine between consecutive directions at or
-/// above which a chunk is traced one ray at a time. Camera rays of
+/// above which a chunk is traced in packets. Camera rays of
 /// neighbouring pixels agree to ~10⁻³ rad (cosine ≈ 1); uniformly random
 /// directions average 0, cosine-weighted bounces off neighbouring points
 /// ≈ 0.5.
@@ -137,14 +136,18 @@ fn mean_cosine(rays: &[Ray]) -> f32 {
 fn trace(scene: &Scene, walk: WalkArg, rays: &[Ray], out: &mut [(f32, u32)]) {
     let mut hits = [None; CHUNK];
     let hits = &mut hits[..rays.len().min(CHUNK)];
-    let interleave = match walk {
-        WalkArg::Interleaved => true,
-        WalkArg::Single => false,
-        WalkArg::Auto => scene.stats.memory_bytes >= CACHE_RESIDENT && mean_cosine(rays) < COHERENT,
+    let coherent = || mean_cosine(rays) >= COHERENT;
+    let large = scene.stats.memory_bytes >= CACHE_RESIDENT;
+    let walk = match walk {
+        WalkArg::Auto if coherent() => WalkArg::Packet,
+        WalkArg::Auto if large => WalkArg::Interleaved,
+        WalkArg::Auto => WalkArg::Single,
+        w => w,
     };
-    match interleave {
-        true => scene.intersect_primitives(rays, hits),
-        false => {
+    match walk {
+        WalkArg::Packet => scene.intersect_primitive_packet(rays, hits),
+        WalkArg::Interleaved => scene.intersect_primitives(rays, hits),
+        WalkArg::Single | WalkArg::Auto => {
             for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
                 *hit = scene.intersect_primitive(ray);
             }
