@@ -300,9 +300,9 @@ fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) 
 
 /// The most primitives in a wide BVH leaf: one 4-wide packet (`Tri4`).
 ///
-/// The CWBVH node's 3-bit unary count stops at 3; leaves of 4 are described by
-/// [`Children::leaves`] instead. Measured against 3 (`render rays`, best of 5,
-/// one thread, same minute, load ~2.3): the 10⁶-triangle sphere's nodes fall
+/// The CWBVH node's 3-bit unary count stops at 3; the conversion
+/// (`build/convert.rs`) emits our leaves directly, so leaves of 4 need no
+/// count there. Measured against 3 (`render rays`, best of 5, one thread, same minute, load ~2.3): the 10⁶-triangle sphere's nodes fall
 /// from 98,833 to 69,143 and its memory by 3 %; random rays +13–15 % (1.20–1.24
 /// → 1.38–1.39 Mrays/s), primary +6 %; bunny random +17 % (4.34–4.37 →
 /// 5.08), primary +1.5 %; the instructions per ray fell by only 1–2 %

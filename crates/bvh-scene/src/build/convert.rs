@@ -15,7 +15,8 @@
 //! obvhs' depth-first one (a node's internal children contiguous, allocated when
 //! the node is emitted), whatever the thread count.
 //!
-//! The tests check the emission against [`cwbvh`], the emission into obvhs'
+//! The tests check the emission against `convert/cwbvh.rs` (test-only), the
+//! emission into obvhs'
 //! `CwBvh` format, which itself reproduces obvhs' `bvh2_to_cwbvh` bit for bit.
 
 use std::sync::{

@@ -1,6 +1,7 @@
 //! Packet traversal: up to [`LANES`] rays through the wide BVH at once, with
-//! AVX, for callers that have many rays in hand (the path tracer traces the
-//! paths of one pixel together: [`crate::Scene::intersect_packet`]).
+//! AVX, for callers that have many coherent rays in hand
+//! ([`crate::Scene::intersect_packet`], [`crate::Scene::intersect_primitive_packet`]:
+//! `render rays` traces a ray file's camera rays so; [`crate::Scene::occluded_packet`]).
 //!
 //! The packet shares one stack and one walk of the tree (Wald, Slusallek,
 //! Benthin, Wagner 2001, "Interactive rendering with coherent ray tracing";
