@@ -11,7 +11,9 @@
 //!
 //! Timing: `std::time::Instant`, one warm-up run, then the best of
 //! [`BenchConfig::repeats`] runs (the minimum is the least disturbed by other
-//! processes). This is a user command; tests only check that every row is there.
+//! processes); the Cornell box renders alternate their thread counts within
+//! each round, so that the parallel efficiency compares runs of the same
+//! minutes. This is a user command; tests only check that every row is there.
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -81,8 +83,10 @@ impl BenchConfig {
             rays: 1 << 20,
             brdf_ops: 1 << 24,
             cornell_side: 256,
-            cornell_spp_direct: 16,
-            cornell_spp_path: 16,
+            // 32 spp: ≈ 1.5 s per 1-thread `path` run here, long enough for
+            // the parallel efficiency to rise above the host's noise.
+            cornell_spp_direct: 32,
+            cornell_spp_path: 32,
             repeats: 3,
             threads,
         };
@@ -93,8 +97,8 @@ impl BenchConfig {
                 all_presets_limit: 100_000,
                 rays: 1 << 17,
                 brdf_ops: 1 << 22,
-                cornell_spp_direct: 4,
-                cornell_spp_path: 2,
+                cornell_spp_direct: 8,
+                cornell_spp_path: 4,
                 ..base
             },
             SuiteSize::Tiny => BenchConfig {
@@ -628,31 +632,47 @@ fn cornell_figures(
         (IntegratorKind::Path, config.cornell_spp_path),
     ] {
         let subject = format!("cornell-box {side}×{side}, {} {spp} spp", kind.name());
-        let mut rate_one = None;
         let mut thread_counts = vec![1];
         if config.threads > 1 {
             thread_counts.push(config.threads);
         }
+        let settings = |threads: usize| RenderSettings {
+            width: Some(side),
+            height: Some(side),
+            spp,
+            integrator: kind,
+            threads: Some(threads),
+            ..RenderSettings::default()
+        };
+        // The thread counts alternate within each round, so that both see the
+        // same minutes of a shared host (run one after the other, the second
+        // vCPU's other tenants moved the efficiency by ±25 %); the best
+        // (fastest) run of each count is kept.
+        let mut best: Vec<Option<(f64, u64, u64)>> = vec![None; thread_counts.len()];
         for &threads in &thread_counts {
-            progress(&format!("Cornell box: {} {threads} thread(s)", kind.name()));
-            let settings = RenderSettings {
-                width: Some(side),
-                height: Some(side),
-                spp,
-                integrator: kind,
-                threads: Some(threads),
-                ..RenderSettings::default()
-            };
-            let mut best: Option<(f64, u64, u64)> = None;
-            render(&scene, &settings, &control)?;
-            for _ in 0..config.repeats.max(1) {
-                let out = render(&scene, &settings, &control)?;
+            progress(&format!(
+                "Cornell box: {} warm-up, {threads} thread(s)",
+                kind.name()
+            ));
+            render(&scene, &settings(threads), &control)?;
+        }
+        for round in 0..config.repeats.max(1) {
+            for (b, &threads) in best.iter_mut().zip(&thread_counts) {
+                progress(&format!(
+                    "Cornell box: {} {threads} thread(s), run {}",
+                    kind.name(),
+                    round + 1
+                ));
+                let out = render(&scene, &settings(threads), &control)?;
                 let s = &out.stats;
-                if best.is_none_or(|b| s.seconds < b.0) {
-                    best = Some((s.seconds, s.samples, s.rays));
+                if b.is_none_or(|b| s.seconds < b.0) {
+                    *b = Some((s.seconds, s.samples, s.rays));
                 }
             }
-            let Some((secs, samples, rays)) = best else {
+        }
+        let mut rate_one = None;
+        for (b, &threads) in best.iter().zip(&thread_counts) {
+            let Some((secs, samples, rays)) = *b else {
                 continue;
             };
             let secs = secs.max(f64::MIN_POSITIVE);
