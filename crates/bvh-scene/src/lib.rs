@@ -162,8 +162,8 @@ pub use scene::{
 pub use texture::srgb_to_linear;
 pub use types::{
     AlphaMode, AreaLight, BuildPreset, Camera, CameraSelector, Hit, LectureParams, Light,
-    LoadOptions, LobeForm, Material, PrimitiveHit, Projection, SceneLecture, SceneStats, ShadowRay,
-    Texture, TextureRef, WrapMode,
+    LoadOptions, LobeForm, Material, PrimitiveHit, Projection, RayWalk, SceneLecture, SceneStats,
+    ShadowRay, Texture, TextureRef, WrapMode,
 };
 
 /// The ray type of the BVH (origin, direction, inverse direction, `tmin`, `tmax`).

@@ -16,7 +16,8 @@ use crate::load::{self, Geometry, TriRecord};
 use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4, closest_in_order};
 use crate::{
     Aabb, AlphaMode, AreaLight, Camera, CameraSelector, Hit, Light, LoadOptions, Material,
-    PrimitiveHit, Projection, Ray, SceneError, SceneLecture, SceneStats, ShadowRay, Texture,
+    PrimitiveHit, Projection, Ray, RayWalk, SceneError, SceneLecture, SceneStats, ShadowRay,
+    Texture,
 };
 
 /// Rays the packet queries ([`Scene::intersect_packet`],
@@ -501,6 +502,32 @@ impl Scene {
             .dispatch(IntersectStream(self, &rays[..n], &mut hits[..n]));
     }
 
+    /// [`Scene::intersect_primitive`] of each ray of `rays` into `hits`, in
+    /// the mode `walk` chooses ([`RayWalk::Auto`] decides once for the whole
+    /// slice: pass batches of about a thousand rays from one source).
+    pub fn intersect_primitives_by(
+        &self,
+        rays: &[Ray],
+        hits: &mut [Option<PrimitiveHit>],
+        walk: RayWalk,
+    ) {
+        let walk = match walk {
+            RayWalk::Auto if mean_cosine(rays) >= COHERENT => RayWalk::Packet,
+            RayWalk::Auto if self.stats.memory_bytes >= CACHE_RESIDENT => RayWalk::Interleaved,
+            RayWalk::Auto => RayWalk::Single,
+            w => w,
+        };
+        match walk {
+            RayWalk::Packet => self.intersect_primitive_packet(rays, hits),
+            RayWalk::Interleaved => self.intersect_primitives(rays, hits),
+            RayWalk::Single | RayWalk::Auto => {
+                for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+                    *hit = self.intersect_primitive(ray);
+                }
+            }
+        }
+    }
+
     /// [`Scene::occluded`] of each query of `rays` into the same position of
     /// `out` (the shorter of the two sets the count), traced together as in
     /// [`Scene::intersect_packet`].
@@ -943,6 +970,35 @@ impl Job for Occluded<'_> {
         let sheared = ShearedRay::new(&r);
         accel.any::<T, _>(&r, &mut Tester::new(scene, &sheared))
     }
+}
+
+/// [`RayWalk::Auto`]: the mean cosine between consecutive directions at or
+/// above which a batch is traced in packets. Camera rays of neighbouring
+/// pixels agree to ~10⁻³ rad (cosine ≈ 1); uniformly random directions
+/// average 0, cosine-weighted bounces off neighbouring points ≈ 0.5.
+const COHERENT: f32 = 0.9;
+
+/// [`RayWalk::Auto`]: scenes whose BVH, triangles and shading data take fewer
+/// bytes (2× a 2 MiB L2) stay in cache, so that there is no latency for
+/// interleaving to hide, only its overhead (Cornell box random rays: −25 %
+/// interleaved).
+const CACHE_RESIDENT: usize = 4 << 20;
+
+/// Mean cosine of the angle between consecutive rays' directions (1 for
+/// fewer than two rays; zero directions count as 0).
+fn mean_cosine(rays: &[Ray]) -> f32 {
+    if rays.len() < 2 {
+        return 1.0;
+    }
+    let sum: f32 = rays
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (w[0].direction, w[1].direction);
+            let n = (a.length_squared() * b.length_squared()).sqrt();
+            if n > 0.0 { a.dot(b) / n } else { 0.0 }
+        })
+        .sum();
+    sum / (rays.len() - 1) as f32
 }
 
 /// Traversals [`Scene::intersect_primitives`] interleaves. On the

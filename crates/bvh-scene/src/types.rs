@@ -79,6 +79,23 @@ pub struct PrimitiveHit {
     pub primitive: u32,
 }
 
+/// How [`crate::Scene::intersect_primitives_by`] walks the BVH for a batch of
+/// rays; the hits are the same in every mode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RayWalk {
+    /// Packets for coherent batches (mean cosine of consecutive directions
+    /// ≥ 0.9: camera rays), interleaved walks for incoherent ones in scenes
+    /// of ≥ 4 MiB (where rays wait on memory), one ray at a time otherwise.
+    #[default]
+    Auto,
+    /// One ray at a time ([`crate::Scene::intersect_primitive`]).
+    Single,
+    /// Interleaved walks ([`crate::Scene::intersect_primitives`]).
+    Interleaved,
+    /// Packets of 8 ([`crate::Scene::intersect_primitive_packet`]).
+    Packet,
+}
+
 /// A shadow-ray query for [`crate::Scene::occluded_packet`]: the segment from
 /// `origin` (already offset with [`crate::offset_ray_origin`]) along unit
 /// `direction` over `[0, t_max)`, as [`crate::Scene::occluded`] takes it.

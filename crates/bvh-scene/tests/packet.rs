@@ -13,7 +13,9 @@ mod common;
 
 use std::path::Path;
 
-use bvh_scene::{BuildPreset, BvhLayout, Hit, LoadOptions, Ray, STREAM_WALKS, Scene, ShadowRay};
+use bvh_scene::{
+    BuildPreset, BvhLayout, Hit, LoadOptions, Ray, RayWalk, STREAM_WALKS, Scene, ShadowRay,
+};
 use common::{GltfBuilder, Rng};
 use glam::{Vec3, Vec3A};
 use serde_json::json;
@@ -169,6 +171,20 @@ fn check_stream(scene: &Scene, rays: &[Ray], what: &str) {
                 format!("{h:?}"),
                 format!("{:?}", scene.intersect_primitive(r)),
                 "{what}: stream of {n}, ray {r:?}"
+            );
+        }
+        for walk in [
+            RayWalk::Auto,
+            RayWalk::Single,
+            RayWalk::Interleaved,
+            RayWalk::Packet,
+        ] {
+            let mut by = vec![None; rays.len()];
+            scene.intersect_primitives_by(rays, &mut by, walk);
+            assert_eq!(
+                format!("{by:?}"),
+                format!("{hits:?}"),
+                "{what}: {walk:?}, {n} rays"
             );
         }
     }

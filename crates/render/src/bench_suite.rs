@@ -5,7 +5,8 @@
 //! bunny (when the assets are present) and on generated meshes; closest-hit and
 //! occlusion Mrays/s for primary (coherent camera) and random (origins uniform in
 //! the bounds, directions uniform on the sphere) rays, with one thread and with
-//! all; BRDF `eval` / `sample` ns/op; the Cornell box end to end (256×256,
+//! all (closest-hit twice: with the shading data, one ray at a time, and as
+//! `render rays` traces, `RayWalk::Auto`); BRDF `eval` / `sample` ns/op; the Cornell box end to end (256×256,
 //! `direct` and `path`): samples/s, Mrays/s and the parallel efficiency
 //! `rate(T threads) / (T · rate(1 thread))`.
 //!
@@ -20,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use brdf::{Bsdf, Lambert, LectureMaterial, LobeForm, Material, PcgSampler, Sampler, warp};
-use bvh_scene::{BuildPreset, LoadOptions, Ray, Scene, SceneError};
+use bvh_scene::{BuildPreset, LoadOptions, Ray, RayWalk, Scene, SceneError};
 use glam::{UVec2, Vec2, Vec3, Vec3A};
 use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
 
@@ -496,12 +497,27 @@ fn random_rays(scene: &Scene, count: usize) -> Vec<Ray> {
 enum Query {
     ClosestHit,
     Occlusion,
+    /// Closest hits without shading data, in batches of 1024 with
+    /// [`RayWalk::Auto`] (packets for the camera rays, interleaved walks for
+    /// random rays into large scenes): what `render rays` does.
+    ClosestAuto,
 }
 
 fn trace_all(scene: &Scene, rays: &[Ray], query: Query, t_max: f32) -> usize {
+    if let Query::ClosestAuto = query {
+        let mut hits = [None; 1024];
+        return rays
+            .chunks(hits.len())
+            .map(|c| {
+                let hits = &mut hits[..c.len()];
+                scene.intersect_primitives_by(c, hits, RayWalk::Auto);
+                hits.iter().filter(|h| h.is_some()).count()
+            })
+            .sum();
+    }
     let one = |r: &Ray| match query {
         Query::ClosestHit => scene.intersect(r).is_some() as usize,
-        Query::Occlusion => {
+        Query::Occlusion | Query::ClosestAuto => {
             scene.occluded(Vec3::from(r.origin), Vec3::from(r.direction), t_max) as usize
         }
     };
@@ -529,6 +545,7 @@ fn traversal(
         for (qname, query) in [
             ("closest-hit", Query::ClosestHit),
             ("occlusion", Query::Occlusion),
+            ("closest-hit (auto walk, no shading)", Query::ClosestAuto),
         ] {
             for &threads in &thread_counts {
                 progress(&format!(

@@ -13,7 +13,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context as _, anyhow};
-use bvh_scene::{Ray, Scene};
+use bvh_scene::{Ray, RayWalk, Scene};
 use glam::Vec3A;
 use rayon::prelude::*;
 
@@ -101,58 +101,18 @@ fn process_cpu_ns() -> Option<u64> {
 /// Rays per parallel work item.
 const CHUNK: usize = 1024;
 
-/// `--walk auto`: the mean cosine between consecutive directions at or
-/// above which a chunk is traced in packets. Camera rays of
-/// neighbouring pixels agree to ~10⁻³ rad (cosine ≈ 1); uniformly random
-/// directions average 0, cosine-weighted bounces off neighbouring points
-/// ≈ 0.5.
-const COHERENT: f32 = 0.9;
-
-/// `--walk auto`: scenes whose BVH, triangles and shading data take fewer
-/// bytes (2× a 2 MiB L2) stay in cache, so that there is no latency for
-/// interleaving to hide, only its overhead (Cornell box random rays: −25 %
-/// interleaved).
-const CACHE_RESIDENT: usize = 4 << 20;
-
-/// Mean cosine of the angle between consecutive rays' directions (1 for
-/// fewer than two rays; zero directions count as 0).
-fn mean_cosine(rays: &[Ray]) -> f32 {
-    if rays.len() < 2 {
-        return 1.0;
-    }
-    let sum: f32 = rays
-        .windows(2)
-        .map(|w| {
-            let (a, b) = (w[0].direction, w[1].direction);
-            let n = (a.length_squared() * b.length_squared()).sqrt();
-            if n > 0.0 { a.dot(b) / n } else { 0.0 }
-        })
-        .sum();
-    sum / (rays.len() - 1) as f32
-}
-
 /// Closest hits of `rays` into `out` as (t, primitive id in the BVH's
 /// order), or Embree's miss.
 fn trace(scene: &Scene, walk: WalkArg, rays: &[Ray], out: &mut [(f32, u32)]) {
     let mut hits = [None; CHUNK];
     let hits = &mut hits[..rays.len().min(CHUNK)];
-    let coherent = || mean_cosine(rays) >= COHERENT;
-    let large = scene.stats.memory_bytes >= CACHE_RESIDENT;
     let walk = match walk {
-        WalkArg::Auto if coherent() => WalkArg::Packet,
-        WalkArg::Auto if large => WalkArg::Interleaved,
-        WalkArg::Auto => WalkArg::Single,
-        w => w,
+        WalkArg::Auto => RayWalk::Auto,
+        WalkArg::Single => RayWalk::Single,
+        WalkArg::Interleaved => RayWalk::Interleaved,
+        WalkArg::Packet => RayWalk::Packet,
     };
-    match walk {
-        WalkArg::Packet => scene.intersect_primitive_packet(rays, hits),
-        WalkArg::Interleaved => scene.intersect_primitives(rays, hits),
-        WalkArg::Single | WalkArg::Auto => {
-            for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
-                *hit = scene.intersect_primitive(ray);
-            }
-        }
-    }
+    scene.intersect_primitives_by(rays, hits, walk);
     for (o, h) in out.iter_mut().zip(hits.iter()) {
         *o = h.map_or((f32::INFINITY, MISS), |h| (h.t, h.primitive));
     }
