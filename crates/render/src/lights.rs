@@ -4,6 +4,10 @@
 //! Units (the scene-loading issue): point/spot `intensity` is radiant intensity
 //! (W/sr), directional is irradiance (W/m²), emission is radiance.
 
+// `!(x > 0.0)` is meant wherever it appears here: unlike `x <= 0.0`, it also
+// rejects a NaN density or distance.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use bvh_scene::{AreaLight, Light, Scene};
 use glam::{Vec2, Vec3, Vec3A};
 

@@ -157,13 +157,11 @@ pub fn write_exr(
     }
     let channels = AnyChannels::sort(SmallVecChannels::from_vec(list));
 
-    let mut attrs = LayerAttributes::default();
-    attrs.layer_position = ExrVec2(film.data_window.x0 as i32, film.data_window.y0 as i32);
-    attrs.software_name = Some(text(&format!(
+    let software = text(&format!(
         "{} {}",
         env!("CARGO_PKG_NAME"),
         env!("CARGO_PKG_VERSION")
-    )));
+    ));
     let mut other: HashMap<Text, AttributeValue> = HashMap::new();
     other.insert(
         text("integrator"),
@@ -189,7 +187,12 @@ pub fn write_exr(
     for (k, v) in &meta.extra {
         other.insert(text(k), AttributeValue::Text(text(v)));
     }
-    attrs.other = other;
+    let attrs = LayerAttributes {
+        layer_position: ExrVec2(film.data_window.x0 as i32, film.data_window.y0 as i32),
+        software_name: Some(software),
+        other,
+        ..LayerAttributes::default()
+    };
 
     let encoding = Encoding {
         compression: compression.to_exr(),
@@ -320,7 +323,9 @@ pub fn read_exr(path: &Path) -> Result<Film, OutputError> {
     };
     let n = w * h;
     // Group channels by layer, preserving a canonical beauty order.
-    let mut groups: Vec<(String, Vec<(String, Vec<f32>)>)> = Vec::new();
+    // (layer name, its channels as (name, values)).
+    type Group = (String, Vec<(String, Vec<f32>)>);
+    let mut groups: Vec<Group> = Vec::new();
     for ch in &layer.channel_data.list {
         let full = ch.name.to_string();
         let values: Vec<f32> = ch.sample_data.values_as_f32().collect();

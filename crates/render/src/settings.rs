@@ -245,32 +245,32 @@ impl RenderSettings {
         if self.threads == Some(0) {
             return Err(SettingsError::ZeroThreads);
         }
-        if let Some(k) = self.attenuation_k {
-            if !(k.is_finite() && k >= 0.0) {
-                return Err(SettingsError::BadAttenuation(k));
-            }
+        if let Some(k) = self.attenuation_k
+            && !(k.is_finite() && k >= 0.0)
+        {
+            return Err(SettingsError::BadAttenuation(k));
         }
         let color_ok = |v: Vec3| v.is_finite() && v.min_element() >= 0.0;
-        if let Some(a) = self.ambient {
-            if !color_ok(a) {
-                return Err(SettingsError::BadColor {
-                    what: "ambient",
-                    value: format!("{a}"),
-                });
-            }
+        if let Some(a) = self.ambient
+            && !color_ok(a)
+        {
+            return Err(SettingsError::BadColor {
+                what: "ambient",
+                value: format!("{a}"),
+            });
         }
-        if let EnvironmentSpec::Uniform(e) = self.environment {
-            if !color_ok(e) {
-                return Err(SettingsError::BadColor {
-                    what: "environment radiance",
-                    value: format!("{e}"),
-                });
-            }
+        if let EnvironmentSpec::Uniform(e) = self.environment
+            && !color_ok(e)
+        {
+            return Err(SettingsError::BadColor {
+                what: "environment radiance",
+                value: format!("{e}"),
+            });
         }
-        if let PixelFilter::Gaussian { radius } = self.filter {
-            if !(radius.is_finite() && radius > 0.0) {
-                return Err(SettingsError::BadFilter(radius));
-            }
+        if let PixelFilter::Gaussian { radius } = self.filter
+            && !(radius.is_finite() && radius > 0.0)
+        {
+            return Err(SettingsError::BadFilter(radius));
         }
         Ok(())
     }

@@ -32,13 +32,13 @@ impl LocalFrame {
 
     /// World → local (components along `t`, `b`, `n`), as `Frame::to_local`.
     #[inline(always)]
-    pub fn to_local(&self, v: Vec3A) -> Vec3 {
+    pub fn to_local(self, v: Vec3A) -> Vec3 {
         Vec3::new(v.dot(self.t), v.dot(self.b), v.dot(self.n))
     }
 
     /// Local → world, as `Frame::to_world`.
     #[inline(always)]
-    pub fn to_world(&self, v: Vec3) -> Vec3A {
+    pub fn to_world(self, v: Vec3) -> Vec3A {
         self.t * v.x + self.b * v.y + self.n * v.z
     }
 }
@@ -61,8 +61,8 @@ impl ShadingPoint {
     #[inline(always)]
     pub fn new(hit: &Hit, ray_dir: Vec3A) -> ShadingPoint {
         let wo = -ray_dir;
-        let ng = Vec3A::from(hit.geometric_normal);
-        let ns = Vec3A::from(hit.shading_normal);
+        let ng = hit.geometric_normal;
+        let ns = hit.shading_normal;
         let flip = ng.dot(wo) < 0.0;
         let (ng, mut ns) = if flip { (-ng, -ns) } else { (ng, ns) };
         // A shading normal can face away from the viewer where interpolation bends it
@@ -71,7 +71,7 @@ impl ShadingPoint {
             ns = ng;
         }
         ShadingPoint {
-            p: hit.point.into(),
+            p: hit.point,
             ng,
             frame: LocalFrame::from_normal(ns),
             wo,
