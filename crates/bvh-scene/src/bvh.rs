@@ -624,23 +624,10 @@ impl WideBvh {
                     w.current = node.children[a];
                     return true;
                 }
-                let base = w.sp;
-                let mut sp = w.sp;
-                let mut m = mask;
-                while m != 0 {
-                    let c = m.trailing_zeros() as usize & 7;
-                    m &= m - 1;
-                    let e = Entry {
-                        child: node.children[c],
-                        t: near[c],
-                    };
-                    self.prefetch(e.child);
-                    stack[sp].write(e);
-                    sp += 1;
-                }
-                if query == Query::Closest {
-                    farthest_first(stack, base, sp, |e| e.t);
-                }
+                let mut sp = self.push_children(query, stack, w.sp, mask, |c| Entry {
+                    child: node.children[c],
+                    t: near[c],
+                });
                 sp -= 1;
                 // SAFETY: entry sp < the old sp was written (pushes above).
                 w.current = unsafe { stack[sp].assume_init() }.child;
@@ -727,24 +714,62 @@ impl WideBvh {
     }
 }
 
-/// Insertion sort of the entries `base..sp` just pushed, farthest first
-/// (largest `dist`), so that the nearest is popped first (3–8 entries).
-#[inline(always)]
-pub(crate) fn farthest_first<E: Copy>(
-    stack: &mut [MaybeUninit<E>],
-    base: usize,
-    sp: usize,
-    dist: impl Fn(&E) -> f32,
-) {
-    for i in base + 1..sp {
-        // SAFETY: the caller wrote entries base..sp.
-        let e = unsafe { stack[i].assume_init() };
-        let mut j = i;
-        while j > base && dist(unsafe { stack[j - 1].assume_init_ref() }) < dist(&e) {
-            stack[j] = stack[j - 1];
-            j -= 1;
+/// A traversal stack entry: its child and the distance it is sorted by.
+pub(crate) trait StackEntry: Copy {
+    fn child(&self) -> ChildRef;
+    fn dist(&self) -> f32;
+}
+
+impl StackEntry for Entry {
+    #[inline(always)]
+    fn child(&self) -> ChildRef {
+        self.child
+    }
+
+    #[inline(always)]
+    fn dist(&self) -> f32 {
+        self.t
+    }
+}
+
+impl WideBvh {
+    /// Pushes `entry(c)` for each child `c` of `mask` (in child order, each
+    /// child prefetched) above `sp`, sorted farthest first for
+    /// [`Query::Closest`] so that the nearest is popped first; returns the
+    /// new stack height.
+    #[inline(always)]
+    pub(crate) fn push_children<E: StackEntry>(
+        &self,
+        query: Query,
+        stack: &mut [MaybeUninit<E>],
+        base: usize,
+        mask: u32,
+        entry: impl Fn(usize) -> E,
+    ) -> usize {
+        let mut sp = base;
+        let mut m = mask;
+        while m != 0 {
+            let c = m.trailing_zeros() as usize & 7;
+            m &= m - 1;
+            let e = entry(c);
+            self.prefetch(e.child());
+            stack[sp].write(e);
+            sp += 1;
         }
-        stack[j].write(e);
+        if query == Query::Closest {
+            // Insertion sort of the new entries (3–8), largest distance first.
+            for i in base + 1..sp {
+                // SAFETY: entries base..sp were written just above.
+                let e = unsafe { stack[i].assume_init() };
+                let mut j = i;
+                while j > base && unsafe { stack[j - 1].assume_init_ref() }.dist() < e.dist() {
+                    stack[j] = stack[j - 1];
+                    j -= 1;
+                }
+                stack[j].write(e);
+            }
+        }
+        sp
     }
 }
 

@@ -451,11 +451,7 @@ impl Scene {
         self.closest_packets(
             rays,
             hits,
-            |s, _, f| PrimitiveHit {
-                t: f.t / s.scale,
-                barycentrics: f.bary,
-                primitive: s.tri_of_slot(f.slot) as u32,
-            },
+            |s, _, f| s.primitive_hit(f.t, f.bary, f.slot),
             Scene::intersect_primitive,
         );
     }
@@ -613,6 +609,17 @@ impl Scene {
         let ray = self.to_bvh(&Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max));
         let sheared = ShearedRay::new(&ray);
         (0..self.slots.len()).any(|slot| self.test(&sheared, ray.tmax, slot) < ray.tmax)
+    }
+
+    /// The [`PrimitiveHit`] of a hit at `t` (BVH frame) on `slot` with
+    /// barycentrics `b`.
+    #[inline(always)]
+    fn primitive_hit(&self, t: f32, b: Vec2, slot: usize) -> PrimitiveHit {
+        PrimitiveHit {
+            t: t / self.scale,
+            barycentrics: b,
+            primitive: self.tri_of_slot(slot) as u32,
+        }
     }
 
     /// `ray` and `t` are in the BVH frame; `b` are the hit's barycentrics
@@ -949,11 +956,7 @@ impl Job for IntersectPrimitive<'_> {
     fn run<T: NodeTest>(self, accel: &Accel) -> Option<PrimitiveHit> {
         let IntersectPrimitive(scene, ray) = self;
         let (_, slot, t, bary) = closest::<T>(scene, accel, ray)?;
-        Some(PrimitiveHit {
-            t: t / scene.scale,
-            barycentrics: bary,
-            primitive: scene.tri_of_slot(slot) as u32,
-        })
+        Some(scene.primitive_hit(t, bary, slot))
     }
 }
 
@@ -1086,11 +1089,7 @@ impl Job for IntersectStream<'_> {
                     let b = found
                         .bary
                         .unwrap_or_else(|| w.sheared[k].barycentrics(&scene.slots[found.slot]));
-                    PrimitiveHit {
-                        t: found.t / scene.scale,
-                        barycentrics: b,
-                        primitive: scene.tri_of_slot(found.slot) as u32,
-                    }
+                    scene.primitive_hit(found.t, b, found.slot)
                 });
                 if next < rays.len() {
                     begin::<T>(&mut w, k, scene, rays, next);

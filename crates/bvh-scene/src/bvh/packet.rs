@@ -41,8 +41,8 @@ use std::mem::MaybeUninit;
 use obvhs::ray::Ray;
 
 use super::{
-    Avx, AvxRay, ChildRef, Isa, NodeRay, NodeTest, PacketHit, Query, STACK, WideBvh,
-    avx_node_lanes, farthest_first,
+    Avx, AvxRay, ChildRef, Isa, NodeRay, NodeTest, PacketHit, Query, STACK, StackEntry, WideBvh,
+    avx_node_lanes,
 };
 use crate::triangle::{BaryTerms, ShearedRay, Single, SoaTriangle, Tri4};
 
@@ -295,6 +295,18 @@ struct Entry {
     near: f32,
 }
 
+impl StackEntry for Entry {
+    #[inline(always)]
+    fn child(&self) -> ChildRef {
+        self.child
+    }
+
+    #[inline(always)]
+    fn dist(&self) -> f32 {
+        self.near
+    }
+}
+
 impl WideBvh {
     /// `true` when this BVH traces packets (the CPU has AVX); otherwise the
     /// callers trace ray by ray.
@@ -435,23 +447,11 @@ impl WideBvh {
                         lanes = who[first];
                         continue;
                     }
-                    let base = sp;
-                    let mut m = mask;
-                    while m != 0 {
-                        let c = m.trailing_zeros() as usize & 7;
-                        m &= m - 1;
-                        let e = Entry {
-                            child: node.children[c],
-                            lanes: who[c],
-                            near: dist[c],
-                        };
-                        self.prefetch(e.child);
-                        stack[sp].write(e);
-                        sp += 1;
-                    }
-                    if query == Query::Closest {
-                        farthest_first(stack, base, sp, |e| e.near);
-                    }
+                    sp = self.push_children(query, stack, sp, mask, |c| Entry {
+                        child: node.children[c],
+                        lanes: who[c],
+                        near: dist[c],
+                    });
                 }
             } else {
                 let i = current.leaf_index();
