@@ -179,7 +179,7 @@ use obvhs::{
     splits::split_aabbs_preset,
     triangle::Triangle,
 };
-use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
+use rayon::iter::{IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator};
 
 use crate::BuildPreset;
 
@@ -226,10 +226,11 @@ fn box_padding(aabbs: &[Aabb]) -> f32 {
     8.0 * u * (c + d)
 }
 
+/// In parallel: serially it was ≈ 4 ms of the 10⁶-triangle build.
 fn pad_all(aabbs: &mut [Aabb], pad: f32) {
-    for aabb in aabbs {
-        *aabb = Aabb::new(aabb.min - pad, aabb.max + pad);
-    }
+    aabbs
+        .par_iter_mut()
+        .for_each(|aabb| *aabb = Aabb::new(aabb.min - pad, aabb.max + pad));
 }
 
 /// Which PLOC builds the tree of the presets without pre-splits.

@@ -264,6 +264,10 @@ impl<'a> Converter<'a> {
             };
         }
         let l = node.first_index as usize;
+        let (a, b) = (&self.nodes[l], &self.nodes[l + 1]);
+        if a.is_leaf() && b.is_leaf() && depth + 1 >= PAR_DEPTH {
+            return self.cost_of_leaf_pair(id, depth, half_area, a, b);
+        }
         // The grandchildren: the right pair is needed only after the whole
         // left subtree, by which time it has arrived.
         for c in &self.nodes[l..l + 2] {
@@ -327,19 +331,94 @@ impl<'a> Converter<'a> {
         }
         self.decisions[id].store(word, Ordering::Relaxed);
 
+        self.finish(id, depth, costs, counts, as_node, n)
+    }
+
+    /// [`Self::cost`] of an inner node whose two children are leaves (below
+    /// [`PAR_DEPTH`], so nothing is recorded for them): the program above with
+    /// both children's tables constant (a leaf costs the same, and emits the
+    /// same, whatever slots it is given), in closed form. Every split then
+    /// costs `c = cost(left) + cost(right)`: the first loop keeps its first
+    /// candidate `(0, 6)` (if `c` is finite: `c < ∞` is its only success), and
+    /// the distributions into 3…7 slots find `c` again, never strictly below
+    /// the 2-slot one, so they repeat it; the 2-slot distribution `(0, 0)`
+    /// wins over 1 slot iff `c < costs[0]`. Same comparisons on the same bits
+    /// as the general loops, hence the same decisions, NaN included (the test
+    /// `matches_obvhs_converter` compares with obvhs' converter). The leaves'
+    /// decision words stay the zero they were created with (all LEAF).
+    ///
+    /// About half of a PLOC tree's inner nodes have two leaf children (one
+    /// triangle per leaf). Measured on the 10⁶-triangle sphere (callgrind,
+    /// 1 thread, `render info`): the cost pass fell from 561 M to 384 M
+    /// instructions (its calls from 2.1 M to 1.2 M).
+    #[inline(always)]
+    fn cost_of_leaf_pair(
+        &self,
+        id: usize,
+        depth: u32,
+        half_area: f32,
+        a: &Bvh2Node,
+        b: &Bvh2Node,
+    ) -> Cost {
+        let (kl, kr) = (Counts::leaf(a.prim_count), Counts::leaf(b.prim_count));
+        let c = a.aabb().half_area() * self.leaf_cost.of(a.prim_count)
+            + b.aabb().half_area() * self.leaf_cost.of(b.prim_count);
+        let n = a.prim_count + b.prim_count;
+        let cost_leaf = if n <= self.max_prims {
+            half_area * self.leaf_cost.of(n)
+        } else {
+            f32::INFINITY
+        };
+        let (best, dl, dr) = if c < f32::INFINITY {
+            (c, 0, 6)
+        } else {
+            (f32::INFINITY, NONE, NONE)
+        };
+        let cost_internal = best + half_area;
+        let as_node = Counts::NODE + kl + kr;
+        let (cost0, decision0, counts0) = if cost_leaf < cost_internal {
+            (cost_leaf, pack(LEAF, dl, dr), Counts::leaf(n))
+        } else {
+            (cost_internal, pack(INTERNAL, dl, dr), as_node)
+        };
+        let (cost1, decision1, counts1) = if c < cost0 {
+            (c, pack(DISTRIBUTE, 0, 0), kl + kr)
+        } else {
+            (cost0, decision0, counts0)
+        };
+        let mut costs = [cost1; 7];
+        costs[0] = cost0;
+        let mut counts = [counts1; 7];
+        counts[0] = counts0;
+        let word = decision0 as u64 | (decision1 as u64 * 0x0001_0101_0101_0100);
+        self.decisions[id].store(word, Ordering::Relaxed);
+        self.finish(id, depth, costs, counts, as_node, n)
+    }
+
+    /// An inner node's [`Cost`], recorded for the emission if it is near the top.
+    #[inline(always)]
+    fn finish(
+        &self,
+        id: usize,
+        depth: u32,
+        costs: [f32; 7],
+        counts: [Counts; 7],
+        as_node: Counts,
+        prims: u32,
+    ) -> Cost {
         self.record(
             id,
             depth,
             Subtree {
                 counts: as_node,
-                prims: n,
+                prims,
             },
         );
         Cost {
             costs,
             counts,
             as_node,
-            prims: n,
+            prims,
         }
     }
 

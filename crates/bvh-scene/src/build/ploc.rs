@@ -59,12 +59,32 @@ impl Cluster {
         Aabb::new(Vec3A::from_vec4(self.min), Vec3A::from_vec4(self.max))
     }
 
+    /// A leaf of one primitive.
     #[inline(always)]
-    fn new(aabb: &Aabb, prim_count: u32, first_index: u32) -> Self {
+    fn leaf(aabb: &Aabb, index: u32) -> Self {
+        Self::with_words(aabb, 1, index)
+    }
+
+    /// The parent of `left` and `right`, its children at `first`, `first + 1`.
+    #[inline(always)]
+    fn parent(left: &Cluster, right: &Cluster, first: u32) -> Self {
+        let height = left.height().max(right.height()).saturating_add(1);
+        let aabb = left.aabb().union(&right.aabb());
+        Self::with_words(&aabb, (height as u32) << HEIGHT_SHIFT, first)
+    }
+
+    #[inline(always)]
+    fn with_words(aabb: &Aabb, count_word: u32, first_index: u32) -> Self {
         Cluster {
-            min: aabb.min.extend(f32::from_bits(prim_count)),
+            min: aabb.min.extend(f32::from_bits(count_word)),
             max: aabb.max.extend(f32::from_bits(first_index)),
         }
+    }
+
+    /// The edges on the longest path down to a leaf, saturated at 255.
+    #[inline(always)]
+    fn height(&self) -> u8 {
+        (self.min.w.to_bits() >> HEIGHT_SHIFT) as u8
     }
 
     /// The node, its box rebuilt lane by lane (no payload bits in its w lanes).
@@ -72,9 +92,15 @@ impl Cluster {
     fn node(&self) -> Bvh2Node {
         let (a, b) = (self.min, self.max);
         let aabb = Aabb::new(Vec3A::new(a.x, a.y, a.z), Vec3A::new(b.x, b.y, b.z));
-        Bvh2Node::new(aabb, a.w.to_bits(), b.w.to_bits())
+        Bvh2Node::new(aabb, a.w.to_bits() & PRIM_COUNT_MASK, b.w.to_bits())
     }
 }
+
+/// The count word of a cluster carries its [`Cluster::height`] in its top
+/// byte: a PLOC leaf holds one primitive and an inner node none, so the
+/// primitive count needs only the low bits.
+const HEIGHT_SHIFT: u32 = 24;
+const PRIM_COUNT_MASK: u32 = (1 << HEIGHT_SHIFT) - 1;
 
 /// A primitive's Morton code and index, laid out as obvhs' `Morton64` so that
 /// the same sort on the same input yields the same order (ties included).
@@ -129,7 +155,7 @@ fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
 
     let mut current: Vec<Cluster> = mortons
         .par_iter()
-        .map(|m| Cluster::new(&aabbs[m.index as usize], 1, m.index as u32))
+        .map(|m| Cluster::leaf(&aabbs[m.index as usize], m.index as u32))
         .collect();
     drop(mortons);
     // Fresh zeroed pages (calloc), faulted in by the first merge's parallel writes.
@@ -175,9 +201,30 @@ fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
     }
     debug_assert_eq!(insert, 1);
     bvh.nodes[0] = current[0].node();
-    bvh.max_depth = DEFAULT_MAX_STACK_DEPTH.max(depth + 1);
+    bvh.max_depth = max_depth(current[0].height(), depth);
     bvh.children_are_ordered_after_parents = true;
     bvh
+}
+
+/// `Bvh2::max_depth` ("the maximum depth of the tree", the size of obvhs'
+/// traversal stacks) of a tree of `height` edges built in `passes` merge
+/// passes, at least obvhs' default as obvhs' builders set it. obvhs' PLOC
+/// takes `passes + 1`, an upper bound (a pass deepens the tree by at most one
+/// level); the height is the exact depth, and the bound only if the height
+/// saturated. It matters for the reinsertion that follows: its search stack
+/// holds `2 · max_depth` entries, on the thread's stack up to 192 and in a
+/// fresh zero-filled `Vec` beyond. The 10⁶-triangle sphere takes 99 passes
+/// for a tree of height 54: with `passes + 1` each of the reinsertion's
+/// ≈ 248 k searches allocated and zeroed 1.6 KB (callgrind, 1 thread: 124 M
+/// instructions in the system allocator's malloc and free; with mimalloc,
+/// `find_reinsertion` fell from 666 to 615 M instructions).
+fn max_depth(height: u8, passes: usize) -> usize {
+    let depth = if height == u8::MAX {
+        passes + 1
+    } else {
+        height as usize + 1
+    };
+    DEFAULT_MAX_STACK_DEPTH.max(depth)
 }
 
 /// The half area of the union of clusters `lo < hi`, always computed in that
@@ -324,7 +371,7 @@ fn merge(clusters: &[Cluster], best: &[i8], next: &mut [Cluster], nodes: &mut [B
                     pairs[p] = left.node();
                     pairs[p + 1] = right.node();
                     let first = pair_end - pairs.len() + p;
-                    out[o] = Cluster::new(&left.aabb().union(&right.aabb()), 0, first as u32);
+                    out[o] = Cluster::parent(&left, &right, first as u32);
                     o += 1;
                 } else if emitted {
                     out[o] = clusters[i];
@@ -343,6 +390,30 @@ pub(super) mod tests {
 
     use super::*;
     use crate::build::tests::mesh;
+
+    /// The levels of `bvh`'s tree (1 for a root leaf), by traversal.
+    fn levels(bvh: &Bvh2) -> usize {
+        let mut stack = vec![(0usize, 1usize)];
+        let mut deepest = 0;
+        while let Some((id, level)) = stack.pop() {
+            deepest = deepest.max(level);
+            let node = &bvh.nodes[id];
+            if !node.is_leaf() {
+                let first = node.first_index as usize;
+                stack.extend([(first, level + 1), (first + 1, level + 1)]);
+            }
+        }
+        deepest
+    }
+
+    /// [`max_depth`]: obvhs' default below it, the exact depth above, the pass
+    /// count when the height saturated.
+    #[test]
+    fn max_depth_is_the_tree_depth() {
+        assert_eq!(max_depth(3, 500), DEFAULT_MAX_STACK_DEPTH);
+        assert_eq!(max_depth(120, 500), 121);
+        assert_eq!(max_depth(u8::MAX, 500), 501);
+    }
 
     /// A node's bits, for exact comparison (`Bvh2Node` has no `PartialEq`).
     pub(crate) fn bits(n: &Bvh2Node) -> [u32; 8] {
@@ -399,7 +470,14 @@ pub(super) mod tests {
                     assert_eq!(bits(a), bits(b), "{what}: node {k}");
                 }
                 assert_eq!(ours.primitive_indices, theirs.primitive_indices, "{what}");
-                assert_eq!(ours.max_depth, theirs.max_depth, "{what}");
+                // obvhs' bound (passes + 1) or the exact depth, both at least
+                // its default.
+                assert!(ours.max_depth <= theirs.max_depth, "{what}");
+                assert_eq!(
+                    ours.max_depth,
+                    DEFAULT_MAX_STACK_DEPTH.max(levels(&ours)),
+                    "{what}"
+                );
                 assert_eq!(
                     ours.children_are_ordered_after_parents,
                     theirs.children_are_ordered_after_parents
