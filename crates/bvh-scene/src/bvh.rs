@@ -811,7 +811,13 @@ impl Accel {
         layout: BvhLayout,
     ) -> (Accel, Vec<u32>, Vec<SoaTriangle>, Duration) {
         let start = Instant::now();
-        let (accel, indices, slots) = match layout {
+        // On a worker of the current pool (injected once if the caller is
+        // not one): the build's ~100–400 parallel passes then fork from a
+        // worker, each without a hand-off to the pool and a wake-up of the
+        // blocked caller. (Alternating binaries, best / median of 40 bunny
+        // and 10 sphere builds: 15.8 / 17.3 → 15.6 / 17.0 ms and 211 / 228 →
+        // 212 / 217 ms; within the noise, kept for the fewer hand-offs.)
+        let (accel, indices, slots) = rayon::scope(|_| match layout {
             // Leaf references address 2³⁰ leaves of each kind: beyond that, the
             // binary layout.
             BvhLayout::Cwbvh if triangles.len() < ChildRef::MAX_LEAVES / 2 => {
@@ -845,7 +851,7 @@ impl Accel {
                     .collect();
                 (Accel::Bin(bvh2), indices, slots)
             }
-        };
+        });
         (accel, indices, slots, start.elapsed())
     }
 

@@ -3,19 +3,26 @@
 
 mod cli;
 
-/// mimalloc instead of the system allocator. glibc hands every large block
-/// (≥ 128 KiB, up to 32 MiB once it adapts) back to the kernel on `free` and
-/// maps fresh, kernel-zeroed pages for the next one, so the loader's and the
-/// BVH builder's big temporary arrays (positions, boxes, Morton codes, PLOC's
-/// clusters, the BVH2, the converter's tables: ≈ 0.5 GB for 10⁶ triangles)
-/// were each faulted in anew; with two threads faulting at once, the faults
-/// also contend in the kernel. `perf` put 35 % of `render info`'s samples on
-/// the 10⁶-triangle sphere in page faults (18 % zeroing pages). mimalloc keeps
-/// freed memory for reuse. Measured on that sphere, 2 threads, alternating
-/// binaries, best of 8 (2026-12-15): build 0.292 → 0.223 s (PLOC alone
-/// 120 → 84 ms), load without the build 0.142 → 0.096 s. Renders do not
-/// allocate in their inner loops: unchanged. A library user picks their own
-/// allocator; this is the binary's choice.
+/// mimalloc instead of the system allocator, without transparent huge pages
+/// (the `no_thp` feature). glibc hands every large block (≥ 128 KiB, up to
+/// 32 MiB once it adapts) back to the kernel on `free` and maps fresh,
+/// kernel-zeroed pages for the next one, so the loader's and the BVH builder's
+/// big temporaries (positions, boxes, Morton codes, PLOC's clusters, the BVH2,
+/// the converter's tables: ≈ 0.4 GB for 10⁶ triangles) were each faulted in
+/// anew (≈ 103 k page faults for `render info` on the 10⁶-triangle sphere,
+/// 35 % of its `perf` samples); mimalloc reuses freed memory.
+///
+/// Measured on that sphere (2 threads, 2026-12-15, best / median): the build
+/// takes 0.25 / 0.27 s against glibc's 0.26–0.27 / 0.28 s run after run, and
+/// 0.25–0.28 / 0.28 s against 0.29 / 0.32 s in a fresh process after another
+/// process has used and freed 1.2 GB (the VM's memory then has to be backed
+/// anew, as on any machine that runs other programs). With mimalloc's default
+/// huge pages the repeated build was faster still (0.21–0.22 s) but the fresh
+/// one 2.3× slower (0.53–0.62 s: every 2 MiB fault zeroes a cold huge page;
+/// `MIMALLOC_ALLOW_THP=0` or `MIMALLOC_ARENA_EAGER_COMMIT=0` cured it), so the
+/// huge pages are off. Renders do not allocate in their inner loops: the
+/// image and the instruction count are unchanged. A library user picks their
+/// own allocator; this is the binary's choice.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
