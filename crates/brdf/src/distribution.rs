@@ -6,6 +6,10 @@
 /// that they stay in `[0, 1)` when `u` rounds up at the last bin.
 const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON * 0.5;
 
+/// Up to this many bins [`Distribution1D`] finds a bin by counting instead
+/// of a binary search (the same index, see `find_interval`).
+const LINEAR_SEARCH_MAX_BINS: usize = 16;
+
 /// Piecewise-constant density on `[0, 1)` with `n` equal bins of value `func[i]`,
 /// equivalently a discrete distribution with `pmf(i) = func[i] / Σ func`.
 ///
@@ -87,10 +91,18 @@ impl Distribution1D {
     /// with `cdf[i] ≤ u` (skips empty bins, whose interval has zero width).
     fn find_interval(&self, u: f32) -> usize {
         let n = self.func.len();
-        self.cdf[..n]
-            .partition_point(|&c| c <= u)
-            .saturating_sub(1)
-            .min(n - 1)
+        let cdf = &self.cdf[..n];
+        // The cdf is sorted, so `c ≤ u` holds on a prefix, and the partition
+        // point is the number of entries where it holds: counted branch-free
+        // for a few bins (a scene's emitters), where the binary search's loop
+        // cost ≈ 25 instructions per draw for 2 emitters (callgrind, Cornell
+        // box path tracing: −1 % of all instructions, same indices).
+        let below = if n <= LINEAR_SEARCH_MAX_BINS {
+            cdf.iter().map(|&c| usize::from(c <= u)).sum()
+        } else {
+            cdf.partition_point(|&c| c <= u)
+        };
+        below.saturating_sub(1).min(n - 1)
     }
 
     /// Probability of bin `i` (0 out of range).
@@ -241,6 +253,51 @@ impl Distribution2D {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The counting search equals the binary search (`partition_point`) on
+    /// every bin count around the switch, with empty bins (equal cdf
+    /// entries), at and next to every cdf entry, at 0, 1 and for NaN.
+    #[test]
+    fn counted_interval_equals_binary_search() {
+        let mut state = 0x2545_f491_u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state
+        };
+        for n in 1..=LINEAR_SEARCH_MAX_BINS + 3 {
+            for round in 0..20 {
+                // Every third bin empty in odd rounds.
+                let values: Vec<f32> = (0..n)
+                    .map(|i| {
+                        if round % 2 == 1 && i % 3 == 1 {
+                            0.0
+                        } else {
+                            (next() % 1000) as f32 + 1.0
+                        }
+                    })
+                    .collect();
+                let d = Distribution1D::new(&values);
+                let mut us = vec![0.0, -0.0, 1.0, ONE_MINUS_EPSILON, f32::NAN, -1.0, 2.0];
+                for &c in &d.cdf {
+                    us.extend([
+                        c,
+                        f32::from_bits(c.to_bits().saturating_sub(1)),
+                        f32::from_bits(c.to_bits() + 1),
+                    ]);
+                }
+                us.extend((0..50).map(|_| (next() >> 8) as f32 / (1u32 << 24) as f32));
+                for u in us {
+                    let binary = d.cdf[..n]
+                        .partition_point(|&c| c <= u)
+                        .saturating_sub(1)
+                        .min(n - 1);
+                    assert_eq!(d.find_interval(u), binary, "n {n} u {u} cdf {:?}", d.cdf);
+                }
+            }
+        }
+    }
 
     #[test]
     fn pmf_is_exactly_proportional_and_skips_zero_bins() {

@@ -177,11 +177,13 @@ pub(crate) struct NodeRay {
 impl NodeRay {
     pub(crate) fn new(ray: &Ray) -> Self {
         let (o, inv) = (ray.origin.to_array(), ray.inv_direction.to_array());
-        let d = ray.direction.to_array();
+        // Bit a: d_a < 0, from one lane-wise comparison (three scalar ones
+        // with flag moves cost 9 instructions per ray).
+        let neg = ray.direction.cmplt(glam::Vec3A::ZERO).bitmask() as usize;
         NodeRay {
             inv,
             o_inv: [o[0] * inv[0], o[1] * inv[1], o[2] * inv[2]],
-            near: [0, 1, 2].map(|a| 2 * a + usize::from(d[a] < 0.0)),
+            near: [neg & 1, 2 + (neg >> 1 & 1), 4 + (neg >> 2 & 1)],
             tmin: ray.tmin,
         }
     }

@@ -92,9 +92,17 @@ fn bvh_scale(positions: &[Vec3]) -> f32 {
 /// float classification. Helper of [`Scene::make_hit`].
 #[inline(always)]
 fn units_or_none(a: Vec3A, b: Vec3A) -> (Option<Vec3A>, Option<Vec3A>) {
-    let r = (Vec4::ONE / Vec4::new(a.dot(a), b.dot(b), 1.0, 1.0).sqrt()).to_array();
-    let unit = |v: Vec3A, r: f32| (r > 0.0 && r < f32::INFINITY).then(|| v * r);
-    (unit(a, r[0]), unit(b, r[1]))
+    let r4 = Vec4::ONE / Vec4::new(a.dot(a), b.dot(b), 1.0, 1.0).sqrt();
+    // `0 < r < ∞` of both lanes as two vector comparisons and one mask: as
+    // scalar tests, the compiler turned them into integer range checks on
+    // the bits with branches, ≈ 30 instructions per hit (callgrind, Cornell
+    // box), for the same answers.
+    let ok = (r4.cmpgt(Vec4::ZERO) & r4.cmplt(Vec4::INFINITY)).bitmask();
+    let r = r4.to_array();
+    (
+        (ok & 1 != 0).then(|| a * r[0]),
+        (ok & 2 != 0).then(|| b * r[1]),
+    )
 }
 
 /// `a.is_finite() && b.is_finite()` as one lane-wise test: `|x| < ∞` is
@@ -103,6 +111,17 @@ fn units_or_none(a: Vec3A, b: Vec3A) -> (Option<Vec3A>, Option<Vec3A>) {
 fn both_finite(a: Vec3A, b: Vec3A) -> bool {
     let inf = Vec3A::splat(f32::INFINITY);
     (a.abs().cmplt(inf) & b.abs().cmplt(inf)).all()
+}
+
+/// `Ray::new`'s inverse direction (obvhs `safe_inverse` of each component:
+/// `signum(x)/ε` where `|x| ≤ ε`, else `1/x`), bit for bit, as three lane-wise
+/// operations instead of three scalar branches; `d` finite (the callers check).
+/// `±1/ε` is a power of two, so `copysign` gives the quotient exactly.
+#[inline(always)]
+fn safe_inverse(d: Vec3A) -> Vec3A {
+    let small = d.abs().cmple(Vec3A::splat(f32::EPSILON));
+    let clamped = Vec3A::splat(1.0 / f32::EPSILON).copysign(d);
+    Vec3A::select(small, clamped, Vec3A::ONE / d)
 }
 
 fn vec3a(v: Vec3) -> Vec3A {
@@ -420,7 +439,13 @@ impl Scene {
         if !(t_max > 0.0) || !both_finite(o, d) {
             return false;
         }
-        let ray = Ray::new(o, d, 0.0, t_max);
+        let ray = Ray {
+            origin: o,
+            direction: d,
+            inv_direction: safe_inverse(d),
+            tmin: 0.0,
+            tmax: t_max,
+        };
         self.accel.dispatch(Occluded(self, ray))
     }
 
@@ -847,11 +872,26 @@ pub fn default_camera(bounds: &Aabb) -> Camera {
 ///
 /// `-of_i` is `wrapping_neg`: only `n ≤ −2²³` reaches `i32::MIN`, which no
 /// unit normal does.
+///
+/// On x86-64 the three coordinates are offset in SSE2 lanes
+/// ([`offset_ray_origin_sse2`]), bit for bit as this scalar form.
 #[inline]
 pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
+    #[cfg(target_arch = "x86_64")]
+    return offset_ray_origin_sse2(p, n);
+    #[cfg(not(target_arch = "x86_64"))]
+    return offset_ray_origin_scalar(p, n);
+}
+
+/// [`offset_ray_origin`]'s constants: within `ORIGIN` of an axis plane the
+/// point moves by `FLOAT_SCALE·n`, elsewhere by `INT_SCALE·n` ulps.
+const ORIGIN: f32 = 1.0 / 32.0;
+const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+const INT_SCALE: f32 = 256.0;
+
+/// [`offset_ray_origin`] coordinate by coordinate (the reference of the SSE2 form).
+#[cfg(any(test, not(target_arch = "x86_64")))]
+fn offset_ray_origin_scalar(p: Vec3, n: Vec3) -> Vec3 {
     let of = |p: f32, n: f32| -> f32 {
         let of_i = (INT_SCALE * n) as i32;
         let bits = p.to_bits() as i32;
@@ -866,6 +906,36 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
         }
     };
     Vec3::new(of(p.x, n.x), of(p.y, n.y), of(p.z, n.z))
+}
+
+/// [`offset_ray_origin_scalar`] in SSE2 lanes: the same IEEE products and
+/// sums, and Rust's saturating `as i32` rebuilt from `cvttps2dq` (which gives
+/// `i32::MIN` for NaN and out-of-range lanes): lanes `≥ 2³¹` flipped to
+/// `i32::MAX`, NaN lanes to 0. The scalar form's three saturating casts and
+/// branches took ≈ 40 instructions per path vertex (callgrind, Cornell box).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn offset_ray_origin_sse2(p: Vec3, n: Vec3) -> Vec3 {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is part of x86-64; no intrinsic here touches memory.
+    unsafe {
+        let (p4, n4) = (__m128::from(vec3a(p)), __m128::from(vec3a(n)));
+        let zero = _mm_setzero_ps();
+        let x = _mm_mul_ps(_mm_set1_ps(INT_SCALE), n4);
+        let big = _mm_castps_si128(_mm_cmpge_ps(x, _mm_set1_ps(2_147_483_648.0)));
+        let ordered = _mm_castps_si128(_mm_cmpord_ps(x, x));
+        // i32::MIN ^ !0 = i32::MAX for the big lanes; NaN lanes masked to 0.
+        let of_i = _mm_and_si128(_mm_xor_si128(_mm_cvttps_epi32(x), big), ordered);
+        // Where p < 0: −of_i (wrapping) = (of_i ^ !0) − !0.
+        let neg = _mm_castps_si128(_mm_cmplt_ps(p4, zero));
+        let of_i = _mm_sub_epi32(_mm_xor_si128(of_i, neg), neg);
+        let moved = _mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(p4), of_i));
+        let near_plane = _mm_add_ps(p4, _mm_mul_ps(_mm_set1_ps(FLOAT_SCALE), n4));
+        let abs = _mm_andnot_ps(_mm_set1_ps(-0.0), p4);
+        let small = _mm_cmplt_ps(abs, _mm_set1_ps(ORIGIN));
+        let r = _mm_or_ps(_mm_and_ps(small, near_plane), _mm_andnot_ps(small, moved));
+        Vec3::from(Vec3A::from(r))
+    }
 }
 
 /// The primitive tests of one ray, for the traversal.
@@ -1180,6 +1250,7 @@ impl PacketJob for OccludedPacket<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::Vec3Swizzles;
 
     /// [`units_or_none`] equals `Vec3::try_normalize` of each vector, bit for
     /// bit, for ordinary, tiny, huge, zero and non-finite vectors (in both
@@ -1213,6 +1284,102 @@ mod tests {
                 let (ua, ub) = units_or_none(a.into(), b.into());
                 assert_eq!(bits(ua), bits(a.try_normalize().map(Vec3A::from)), "{a:?}");
                 assert_eq!(bits(ub), bits(b.try_normalize().map(Vec3A::from)), "{b:?}");
+            }
+        }
+    }
+
+    /// The SSE2 [`offset_ray_origin`] equals the scalar form bit for bit, for
+    /// every combination of special and ordinary point and normal
+    /// coordinates (±0, the 1/32 boundary, tiny, huge, ±∞, NaN, out-of-range
+    /// normals that saturate the integer step).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn offset_ray_origin_sse2_equals_scalar() {
+        let p_values = [
+            0.0,
+            -0.0,
+            ORIGIN,
+            -ORIGIN,
+            f32::from_bits(ORIGIN.to_bits() - 1),
+            0.3,
+            -17.5,
+            1e-30,
+            f32::from_bits(1),
+            3e38,
+            -f32::MAX,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        let n_values = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.577,
+            -0.31,
+            1e-9,
+            8.4e6,
+            -8.4e6,
+            1e9,
+            -1e9,
+            1e30,
+            -1e30,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        let bits = |v: Vec3| v.to_array().map(f32::to_bits);
+        let mut checked = 0;
+        for (i, &p) in p_values.iter().enumerate() {
+            for (j, &n) in n_values.iter().enumerate() {
+                // Each lane sees every (p, n) pair; the other lanes vary too.
+                let pv = Vec3::new(p, p_values[(i + 3) % p_values.len()], -p);
+                let nv = Vec3::new(n, n_values[(j + 5) % n_values.len()], -n);
+                for (a, b) in [(pv, nv), (pv.zxy(), nv.yzx())] {
+                    let (fast, reference) =
+                        (offset_ray_origin_sse2(a, b), offset_ray_origin_scalar(a, b));
+                    let ok = bits(fast)
+                        .iter()
+                        .zip(bits(reference))
+                        .zip(fast.to_array().iter().zip(reference.to_array()))
+                        // NaN payloads aside (either NaN is a rejected origin).
+                        .all(|((x, y), (u, v))| *x == y || (u.is_nan() && v.is_nan()));
+                    assert!(ok, "p {a:?} n {b:?}: {fast:?} vs {reference:?}");
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 2 * p_values.len() * n_values.len());
+    }
+
+    /// [`safe_inverse`] equals obvhs `Ray::new`'s inverse direction bit for
+    /// bit around ±ε, at ±0 and for ordinary components.
+    #[test]
+    fn safe_inverse_equals_ray_new() {
+        let eps = f32::EPSILON;
+        let values = [
+            0.0,
+            -0.0,
+            eps,
+            -eps,
+            f32::from_bits(eps.to_bits() + 1),
+            -f32::from_bits(eps.to_bits() + 1),
+            f32::from_bits(eps.to_bits() - 1),
+            1e-45,
+            -0.7,
+            1.0,
+            3e38,
+        ];
+        for &x in &values {
+            for &y in &values {
+                let d = Vec3A::new(x, y, -x);
+                let reference = Ray::new(Vec3A::ZERO, d, 0.0, 1.0).inv_direction;
+                assert_eq!(
+                    safe_inverse(d).to_array().map(f32::to_bits),
+                    reference.to_array().map(f32::to_bits),
+                    "{d:?}"
+                );
             }
         }
     }

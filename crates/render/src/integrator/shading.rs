@@ -16,6 +16,9 @@ pub(crate) struct LocalFrame {
     pub t: Vec3A,
     pub b: Vec3A,
     pub n: Vec3A,
+    /// The basis by coordinate: `by_axis[a]` = (t[a], b[a], n[a]), for
+    /// [`LocalFrame::to_local`].
+    by_axis: [Vec3A; 3],
 }
 
 impl LocalFrame {
@@ -23,17 +26,26 @@ impl LocalFrame {
     #[inline(always)]
     pub fn from_normal(n: Vec3A) -> LocalFrame {
         let f = Frame::from_normal(n.into());
+        let (t, b) = (Vec3A::from(f.t), Vec3A::from(f.b));
         LocalFrame {
-            t: f.t.into(),
-            b: f.b.into(),
+            t,
+            b,
             n,
+            by_axis: [0, 1, 2].map(|a| Vec3A::new(t[a], b[a], n[a])),
         }
     }
 
     /// World → local (components along `t`, `b`, `n`), as `Frame::to_local`.
     #[inline(always)]
+    ///
+    /// Three lane-wise products and two sums over the transposed basis: lane
+    /// by lane `(v.x·t.x + v.y·t.y) + v.z·t.z`, the products and the order of
+    /// `Vec3A::dot`, so bit for bit its result, without three horizontal sums
+    /// and the repacking of three scalars (≈ 20 → 8 instructions a call, two
+    /// calls per path vertex; callgrind, Cornell box).
     pub fn to_local(self, v: Vec3A) -> Vec3 {
-        Vec3::new(v.dot(self.t), v.dot(self.b), v.dot(self.n))
+        let [x, y, z] = self.by_axis;
+        Vec3::from(x * v.x + y * v.y + z * v.z)
     }
 
     /// Local → world, as `Frame::to_world`.
@@ -89,5 +101,42 @@ impl ShadingPoint {
     #[inline(always)]
     pub fn same_side(&self, wi: Vec3A) -> bool {
         wi.dot(self.ng) > 0.0 && wi.dot(self.frame.n) > 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`LocalFrame::to_local`] equals the three `Vec3A::dot`s bit for bit,
+    /// for frames around the poles, the axes and random normals, and vectors
+    /// of mixed magnitudes.
+    #[test]
+    fn to_local_equals_dots() {
+        let mut state = 0x9e37_79b9_u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+        };
+        let mut normals = vec![Vec3A::Z, -Vec3A::Z, Vec3A::X, -Vec3A::Y];
+        let mut vectors = vec![Vec3A::ZERO, Vec3A::X, Vec3A::new(1e-30, -3e20, 0.5)];
+        for _ in 0..2000 {
+            let n = Vec3A::new(next(), next(), next()).normalize_or(Vec3A::Z);
+            normals.push(n);
+            vectors.push(Vec3A::new(next(), next() * 1e3, next() * 1e-3));
+        }
+        for (i, &n) in normals.iter().enumerate() {
+            let f = LocalFrame::from_normal(n);
+            for &v in &vectors[i % 7..(i % 7) + 20] {
+                let dots = [v.dot(f.t), v.dot(f.b), v.dot(f.n)];
+                assert_eq!(
+                    f.to_local(v).to_array().map(f32::to_bits),
+                    dots.map(f32::to_bits),
+                    "n {n} v {v}"
+                );
+            }
+        }
     }
 }
