@@ -2,7 +2,7 @@
 """BVH build time, the project against Embree, in alternating rounds.
 
     /work/peers-venv/bin/python tools/peers/build_vs_embree.py --render BIN \\
-        [--meshes bunny,sphere-1m] [--rounds 10] [--preset medium]
+        [--meshes bunny,sphere-1m] [--rounds 10] [--preset medium] [--mode alternate|warm|cold]
 
 Each round builds every mesh once with each engine, back to back: the project
 (`render info --json --preset P`, its `build_seconds`: the BVH build only, after
@@ -15,6 +15,14 @@ The machine is shared: alternating the engines within a round puts both under
 the same load, and the table reports the best and the median of the rounds per
 engine and their ratios (project / Embree: below 1 is faster). Every row also
 gives the 1-minute load average before and after.
+
+Fresh memory costs a lot on this VM (a page the process has not touched must
+be backed by the host) and how much depends on what ran just before, so
+`--mode` picks the memory state each build sees:
+  alternate  the engines take turns (each build follows the other's process);
+  warm       each engine's builds run back to back (its own freed pages reused);
+  cold       before every build a process touches and frees 1.2 GB, then 2.5 s
+             pass (what a build in a fresh process meets after other work).
 """
 import argparse
 import json
@@ -62,12 +70,19 @@ def embree(name, path):
     raise SystemExit("no JSON line from embree_rays.py")
 
 
+def churn():
+    subprocess.run([sys.executable, "-c", "b = bytearray(1200 << 20)\nfor i in range(0, len(b), 4096): b[i] = 1"],
+                   check=True)
+    time.sleep(2.5)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--render", required=True)
     ap.add_argument("--meshes", default="bunny,sphere-1m")
     ap.add_argument("--rounds", type=int, default=10)
     ap.add_argument("--preset", default="medium")
+    ap.add_argument("--mode", choices=["alternate", "warm", "cold"], default="alternate")
     a = ap.parse_args(argv)
     rows = []
     for name in a.meshes.split(","):
@@ -77,11 +92,18 @@ def main(argv=None):
             continue
         l0 = load()
         mine, theirs = [], []
-        for _ in range(a.rounds):
-            mine.append(ours(a.render, path, a.preset))
-            theirs.append(embree(name, path))
-            time.sleep(0.05)
-        row = {"mesh": name, "preset": a.preset, "rounds": a.rounds,
+        if a.mode == "warm":
+            mine = [ours(a.render, path, a.preset) for _ in range(a.rounds)]
+            theirs = [embree(name, path) for _ in range(a.rounds)]
+        else:
+            for _ in range(a.rounds):
+                if a.mode == "cold":
+                    churn()
+                mine.append(ours(a.render, path, a.preset))
+                if a.mode == "cold":
+                    churn()
+                theirs.append(embree(name, path))
+        row = {"mesh": name, "preset": a.preset, "mode": a.mode, "rounds": a.rounds,
                "ours_best": min(mine), "ours_median": statistics.median(mine),
                "embree_best": min(theirs), "embree_median": statistics.median(theirs),
                "ratio_best": min(mine) / min(theirs),
@@ -90,10 +112,10 @@ def main(argv=None):
         rows.append(row)
         print(json.dumps(row), flush=True)
     print()
-    print("| mesh | ours best / median s | Embree best / median s | ratio best | ratio median | load |")
-    print("|---|---|---|---|---|---|")
+    print("| mesh | mode | ours best / median s | Embree best / median s | ratio best | ratio median | load |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['mesh']} | {r['ours_best']:.4f} / {r['ours_median']:.4f} | "
+        print(f"| {r['mesh']} | {r['mode']} | {r['ours_best']:.4f} / {r['ours_median']:.4f} | "
               f"{r['embree_best']:.4f} / {r['embree_median']:.4f} | {r['ratio_best']:.2f}× | "
               f"{r['ratio_median']:.2f}× | {r['load'][0]:.1f}–{r['load'][1]:.1f} |")
 

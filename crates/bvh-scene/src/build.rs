@@ -122,6 +122,23 @@
 //! `WideNode`) would fault the pages in during the emission instead and skip
 //! one ~100 MB write.
 //!
+//! 2026-12-15, session 6 (phases with temporary `Instant`s, 2 threads, the
+//! sphere; `perf` first): 35 % of `render info`'s samples were page faults,
+//! 18 % the kernel zeroing pages, because glibc returns every large block to
+//! the kernel on `free`. The binary now uses mimalloc (without huge pages:
+//! `crates/render/src/main.rs` has the measurements). Tried here: calloc'd
+//! (`Zeroable`) output arrays instead of the fill, as proposed above. Rust's
+//! system allocator serves `alloc_zeroed` with an alignment above 16 (our
+//! 32- and 64-byte leaves and nodes) by `posix_memalign` and a serial
+//! `memset`, so the "fill" grew from 18–29 to 29 ms; with mimalloc it was
+//! 16 ms either way: dropped. Kept: the closed-form dynamic program for two
+//! leaf children (`convert.rs`), the exact tree depth from PLOC (`ploc.rs`),
+//! the parallel padding, and the build on a pool worker (`bvh.rs`). Phases
+//! then (ms, quiet minutes, best of 5): boxes, padding and Morton codes 20,
+//! sort 17, clusters 5, merge passes 40, reinsertion 57, cost pass 30, fill
+//! 11, emission 33; 0.21–0.26 s in all, against 0.26–0.29 s before, while
+//! Embree took 0.15–0.17 s in the same minutes (`tools/peers/build_vs_embree.py`).
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
