@@ -157,7 +157,7 @@ pub use error::SceneError;
 pub use load::SUPPORTED_REQUIRED_EXTENSIONS;
 pub use scene::{
     DEFAULT_CAMERA_YFOV, PACKET_LANES, STREAM_WALKS, Scene, default_camera, default_light,
-    offset_ray_origin,
+    finite_ray, offset_ray_origin,
 };
 pub use texture::srgb_to_linear;
 pub use types::{

@@ -113,15 +113,25 @@ fn both_finite(a: Vec3A, b: Vec3A) -> bool {
     (a.abs().cmplt(inf) & b.abs().cmplt(inf)).all()
 }
 
-/// `Ray::new`'s inverse direction (obvhs `safe_inverse` of each component:
-/// `signum(x)/ε` where `|x| ≤ ε`, else `1/x`), bit for bit, as three lane-wise
-/// operations instead of three scalar branches; `d` finite (the callers check).
-/// `±1/ε` is a power of two, so `copysign` gives the quotient exactly.
+/// obvhs' `Ray::new(origin, direction, tmin, tmax)`, bit for bit, with the
+/// inverse direction computed in lanes: obvhs' `safe_inverse` per component
+/// is `1/x`, or `signum(x)/ε` = `±2²³` (exact: `copysign` of a power of two)
+/// where `|x| ≤ ε` (`ε = f32::EPSILON`; it keeps the slab test finite for
+/// axis-parallel rays). One division and a select instead of three divisions
+/// and three branches, for the rays a renderer makes per path vertex. The
+/// direction must be finite (`Ray::new` debug-asserts it; here a non-finite
+/// one gives a non-finite inverse).
 #[inline(always)]
-fn safe_inverse(d: Vec3A) -> Vec3A {
-    let small = d.abs().cmple(Vec3A::splat(f32::EPSILON));
-    let clamped = Vec3A::splat(1.0 / f32::EPSILON).copysign(d);
-    Vec3A::select(small, clamped, Vec3A::ONE / d)
+pub fn finite_ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
+    let small = direction.abs().cmple(Vec3A::splat(f32::EPSILON));
+    let clamped = Vec3A::splat(1.0 / f32::EPSILON).copysign(direction);
+    Ray {
+        origin,
+        direction,
+        inv_direction: Vec3A::select(small, clamped, Vec3A::ONE / direction),
+        tmin,
+        tmax,
+    }
 }
 
 fn vec3a(v: Vec3) -> Vec3A {
@@ -439,13 +449,7 @@ impl Scene {
         if !(t_max > 0.0) || !both_finite(o, d) {
             return false;
         }
-        let ray = Ray {
-            origin: o,
-            direction: d,
-            inv_direction: safe_inverse(d),
-            tmin: 0.0,
-            tmax: t_max,
-        };
+        let ray = finite_ray(o, d, 0.0, t_max);
         self.accel.dispatch(Occluded(self, ray))
     }
 
@@ -1353,12 +1357,14 @@ mod tests {
         assert_eq!(checked, 2 * p_values.len() * n_values.len());
     }
 
-    /// [`safe_inverse`] equals obvhs `Ray::new`'s inverse direction bit for
-    /// bit around ±ε, at ±0 and for ordinary components.
+    /// [`finite_ray`] equals obvhs' `Ray::new` bit for bit (every field), for
+    /// components around `Ray::new`'s `|x| ≤ ε` threshold, signed zeros,
+    /// subnormals, `f32::MAX` and ordinary directions (infinite and NaN
+    /// components are skipped: `Ray::new` rejects them in debug builds).
     #[test]
-    fn safe_inverse_equals_ray_new() {
+    fn finite_ray_equals_ray_new() {
         let eps = f32::EPSILON;
-        let values = [
+        let specials = [
             0.0,
             -0.0,
             eps,
@@ -1366,22 +1372,48 @@ mod tests {
             f32::from_bits(eps.to_bits() + 1),
             -f32::from_bits(eps.to_bits() + 1),
             f32::from_bits(eps.to_bits() - 1),
-            1e-45,
+            1.0e-45,
+            -1.0e-45,
+            f32::MIN_POSITIVE,
+            0.3,
             -0.7,
             1.0,
+            -1.0,
             3e38,
+            f32::MAX,
+            f32::INFINITY,
+            f32::NAN,
         ];
-        for &x in &values {
-            for &y in &values {
-                let d = Vec3A::new(x, y, -x);
-                let reference = Ray::new(Vec3A::ZERO, d, 0.0, 1.0).inv_direction;
-                assert_eq!(
-                    safe_inverse(d).to_array().map(f32::to_bits),
-                    reference.to_array().map(f32::to_bits),
-                    "{d:?}"
-                );
+        let o = Vec3A::new(1.0, -2.0, 3.5);
+        let bits = |r: &Ray| {
+            (
+                r.origin.to_array().map(f32::to_bits),
+                r.direction.to_array().map(f32::to_bits),
+                r.inv_direction.to_array().map(f32::to_bits),
+                r.tmin.to_bits(),
+                r.tmax.to_bits(),
+            )
+        };
+        let mut compared = 0;
+        for &x in &specials {
+            for &y in &specials {
+                for d in [
+                    Vec3A::new(x, y, 0.5),
+                    Vec3A::new(0.25, x, y),
+                    Vec3A::new(y, -0.5, x),
+                ] {
+                    if !d.is_finite() {
+                        continue;
+                    }
+                    for (tmin, tmax) in [(0.0, f32::INFINITY), (1e-3, 2.5)] {
+                        let (a, b) = (finite_ray(o, d, tmin, tmax), Ray::new(o, d, tmin, tmax));
+                        assert_eq!(bits(&a), bits(&b), "d = {d}");
+                        compared += 1;
+                    }
+                }
             }
         }
+        assert_eq!(compared, 2 * 3 * 16 * 16);
     }
 
     /// [`both_finite`] equals `Vec3::is_finite` of both vectors with every

@@ -157,88 +157,16 @@ pub(crate) fn spawn_ray(p: Vec3, ng: Vec3, d: Vec3) -> Ray {
 }
 
 /// `Ray::new(o, d, 0, ∞)`, bit for bit, with the inverse direction computed in
-/// lanes: obvhs' `safe_inverse` per component is `1/x`, or `signum(x)/ε` =
-/// `±2²³` (exact) where `|x| ≤ ε` (`ε = f32::EPSILON`; it keeps the slab test
-/// finite for axis-parallel rays). One division and a select instead of three
-/// divisions and three branches.
+/// lanes ([`bvh_scene::finite_ray`]; `d` is finite on every path).
 #[inline(always)]
 pub(crate) fn unbounded_ray(o: Vec3A, d: Vec3A) -> Ray {
-    let small = d.abs().cmple(Vec3A::splat(f32::EPSILON));
-    let clamped = Vec3A::splat(1.0 / f32::EPSILON).copysign(d);
-    Ray {
-        origin: o,
-        direction: d,
-        inv_direction: Vec3A::select(small, clamped, Vec3A::ONE / d),
-        tmin: 0.0,
-        tmax: f32::INFINITY,
-    }
+    bvh_scene::finite_ray(o, d, 0.0, f32::INFINITY)
 }
 
 /// The offset origin for a ray leaving `p` along `d`.
 pub(crate) fn offset_origin(p: Vec3, ng: Vec3, d: Vec3) -> Vec3 {
     let n = if ng.dot(d) >= 0.0 { ng } else { -ng };
     bvh_scene::offset_ray_origin(p, n)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// `unbounded_ray` equals `Ray::new(o, d, 0, ∞)` bit for bit, for
-    /// components around obvhs' `|x| ≤ ε` threshold, signed zeros, subnormals,
-    /// `f32::MAX` and ordinary unit directions (infinite and NaN components are
-    /// skipped: `Ray::new` rejects them in debug builds).
-    #[test]
-    fn unbounded_ray_equals_obvhs_ray_new() {
-        let eps = f32::EPSILON;
-        let specials = [
-            0.0,
-            -0.0,
-            eps,
-            -eps,
-            f32::from_bits(eps.to_bits() + 1),
-            -f32::from_bits(eps.to_bits() + 1),
-            f32::from_bits(eps.to_bits() - 1),
-            1.0e-45,
-            -1.0e-45,
-            f32::MIN_POSITIVE,
-            0.3,
-            -0.7,
-            1.0,
-            -1.0,
-            f32::MAX,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NAN,
-        ];
-        let o = Vec3A::new(1.0, -2.0, 3.5);
-        for &x in &specials {
-            for &y in &specials {
-                for d in [
-                    Vec3A::new(x, y, 0.5),
-                    Vec3A::new(0.25, x, y),
-                    Vec3A::new(y, -0.5, x),
-                ] {
-                    // obvhs' `Ray::new` debug-asserts a finite direction (the
-                    // path tracer only makes finite ones): compare those.
-                    if !d.is_finite() {
-                        continue;
-                    }
-                    let (a, b) = (unbounded_ray(o, d), Ray::new(o, d, 0.0, f32::INFINITY));
-                    let bits = |r: &Ray| {
-                        (
-                            r.origin.to_array().map(f32::to_bits),
-                            r.direction.to_array().map(f32::to_bits),
-                            r.inv_direction.to_array().map(f32::to_bits),
-                            r.tmin.to_bits(),
-                            r.tmax.to_bits(),
-                        )
-                    };
-                    assert_eq!(bits(&a), bits(&b), "d = {d}");
-                }
-            }
-        }
-    }
 }
 
 /// Power heuristic with β = 2 (Veach 1997, eq. 9.13): `w = p_a² / (p_a² + p_b²)`.
