@@ -243,7 +243,8 @@ fn box_padding(aabbs: &[Aabb]) -> f32 {
     8.0 * u * (c + d)
 }
 
-/// In parallel: serially it was ≈ 4 ms of the 10⁶-triangle build.
+/// In parallel: a read and a write of every box (32 MB for 10⁶ triangles),
+/// which ran on one thread before (not timed on its own).
 fn pad_all(aabbs: &mut [Aabb], pad: f32) {
     aabbs
         .par_iter_mut()
