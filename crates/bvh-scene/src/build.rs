@@ -136,7 +136,9 @@
 //! the parallel padding, and the build on a pool worker (`bvh.rs`). Phases
 //! then (ms, quiet minutes, best of 5): boxes, padding and Morton codes 20,
 //! sort 17, clusters 5, merge passes 40, reinsertion 57, cost pass 30, fill
-//! 11, emission 33; 0.21–0.26 s in all, against 0.26–0.29 s before, while
+//! 11, emission 33 (with mimalloc's huge pages, measured before they were
+//! turned off); the committed binary builds in 0.25–0.26 s against 0.26–0.29 s
+//! before (warm, best of 8–10), while
 //! Embree took 0.15–0.17 s in the same minutes (`tools/peers/build_vs_embree.py`).
 //!
 //! # Presets: build time against tree quality
