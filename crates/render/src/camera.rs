@@ -134,7 +134,9 @@ impl CameraModel {
             .world_from_camera
             .transform_vector3(d_cam)
             .normalize_or_zero();
-        Ray::new(Vec3A::from(o), Vec3A::from(d), znear, f32::INFINITY)
+        // `Ray::new` bit for bit, its inverse direction in lanes (`d` is unit
+        // or zero, so finite).
+        bvh_scene::finite_ray(Vec3A::from(o), Vec3A::from(d), znear, f32::INFINITY)
     }
 
     /// The raster position (pixel units, `y` down) whose ray passes through the
