@@ -499,7 +499,7 @@ mod tests {
     /// child order and quantization, `matches_obvhs_converter`): the same nodes
     /// at the same indices, the same exact child boxes, the same inner
     /// children, the same slots (`prims`) and leaves; every leaf referenced
-    /// once; the slot triangles those of `prims`. On meshes big enough for the
+    /// once; the leaves' triangles those of `prims`. On meshes big enough for the
     /// emission to fork, with and without pre-splits, every leaf size, and on
     /// the degenerate sizes 0–3.
     #[test]
@@ -571,19 +571,22 @@ mod tests {
             depth.iter().copied().max().unwrap_or(1),
             "{what}"
         );
-        for (slot, &p) in wide.slots.iter().zip(&wide.prims) {
-            let t = &tris[p as usize];
-            let expected = crate::triangle::SoaTriangle::new([t.v0, t.v1, t.v2]);
-            assert_eq!(format!("{slot:?}"), format!("{expected:?}"), "{what}");
-        }
-        assert_eq!(wide.slots.len(), wide.prims.len());
+        // Each leaf holds its slots' triangles, the input triangles of `prims`.
+        let slots: Vec<_> = wide
+            .prims
+            .iter()
+            .map(|&p| {
+                let t = &tris[p as usize];
+                crate::triangle::SoaTriangle::new([t.v0, t.v1, t.v2])
+            })
+            .collect();
         for s in &wide.singles {
-            let expected = &wide.slots[s.first as usize];
+            let expected = &slots[s.first as usize];
             assert_eq!(format!("{:?}", s.tri), format!("{expected:?}"), "{what}");
         }
         for p in &wide.packets {
             let (first, count) = (p.first as usize, p.count as usize);
-            let expected = crate::triangle::Tri4::new(&wide.slots[first..first + count], p.first);
+            let expected = crate::triangle::Tri4::new(&slots[first..first + count], p.first);
             assert_eq!(format!("{p:?}"), format!("{expected:?}"), "{what}");
         }
     }
@@ -690,9 +693,9 @@ mod ploc_tests {
         assert!(bits(a) == bits(b), "{what}: nodes differ");
         assert_eq!(a.prims, b.prims, "{what}");
         assert_eq!(a.depth, b.depth, "{what}");
-        // The leaves and slots hold f32s only, printed exactly by Debug.
-        let text = |w: &Wide| format!("{:?} {:?} {:?}", w.singles, w.packets, w.slots);
-        assert!(text(a) == text(b), "{what}: leaves or slots differ");
+        // The leaves hold f32s only, printed exactly by Debug.
+        let text = |w: &Wide| format!("{:?} {:?}", w.singles, w.packets);
+        assert!(text(a) == text(b), "{what}: leaves differ");
     }
 
     /// The whole build (our PLOC, obvhs' reinsertion, our conversion) gives the

@@ -806,7 +806,8 @@ pub(crate) enum Accel {
 
 impl Accel {
     /// Builds over `triangles` (see [`crate::build`]); returns the BVH, the
-    /// slot → triangle mapping, each slot's triangle and the core build time.
+    /// slot → triangle mapping, each slot's triangle (the binary layout only:
+    /// the wide one keeps its triangles in its leaves) and the core build time.
     pub(crate) fn build(
         triangles: &[Triangle],
         preset: BuildPreset,
@@ -828,7 +829,6 @@ impl Accel {
                     singles,
                     packets,
                     prims,
-                    slots,
                     depth,
                 } = build::wide(triangles, preset);
                 let wide = WideBvh {
@@ -837,7 +837,8 @@ impl Accel {
                     stack_len: 7 * depth + 1,
                     isa: Isa::detect(),
                 };
-                (Accel::Wide(wide), prims, slots)
+                // The leaves hold the triangles: no slot array.
+                (Accel::Wide(wide), prims, Vec::new())
             }
             BvhLayout::Cwbvh | BvhLayout::Bvh2 => {
                 let mut bvh2 = build::bvh2(triangles, preset);
@@ -1062,11 +1063,19 @@ mod tests {
     #[test]
     fn node_tests_agree_bit_for_bit() {
         let tris = triangles();
-        let (Accel::Wide(mut bvh), _, slots, _) =
+        let (Accel::Wide(mut bvh), prims, _, _) =
             Accel::build(&tris, BuildPreset::Medium, BvhLayout::Cwbvh)
         else {
             panic!("the CWBVH layout builds a wide BVH");
         };
+        // Each slot's triangle, from the input (the oracle's own copy).
+        let slots: Vec<SoaTriangle> = prims
+            .iter()
+            .map(|&p| {
+                let t = &tris[p as usize];
+                SoaTriangle::new([t.v0, t.v1, t.v2])
+            })
+            .collect();
         // Leaves of 4 (a full packet) are among those traversed.
         assert!(bvh.leaves.packets.iter().any(|p| p.count == 4));
         let mut isas = vec![Isa::Portable];

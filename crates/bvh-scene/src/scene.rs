@@ -48,7 +48,14 @@ pub struct Scene {
     path: PathBuf,
     accel: Accel,
     /// Intersection data per BVH slot (a triangle appears in several slots only
-    /// with the spatial pre-splits of the `Slow`/`VerySlow` presets).
+    /// with the spatial pre-splits of the `Slow`/`VerySlow` presets), for the
+    /// binary layout, whose traversal tests slots. Empty for the wide layout:
+    /// its leaves hold their triangles (alpha masks test the leaf's, a hit's
+    /// barycentrics come from its leaf), and brute force rebuilds a slot's
+    /// triangle from the vertices ([`Scene::slot_triangle`]), bit for bit.
+    /// Measured 2026-12-15 on the 10⁶-triangle sphere: 150 → 101 bytes per
+    /// triangle, and the build 0.271 / 0.292 → 0.258 / 0.275 s (best / median
+    /// of 10 alternating runs; 48 MB fewer fresh pages to fault in and write).
     slots: Vec<SoaTriangle>,
     /// Slot → triangle; empty when it is the identity (no pre-splits).
     slot_to_tri: Vec<u32>,
@@ -365,6 +372,28 @@ impl Scene {
                 .sum::<usize>()
     }
 
+    /// Slot `slot`'s triangle in the BVH frame: the binary layout's copy, or
+    /// the one the build saw, `positions × scale` of its vertices (the same
+    /// products, so the same bits as the leaves').
+    #[inline(always)]
+    fn slot_triangle(&self, slot: usize) -> SoaTriangle {
+        if let Some(t) = self.slots.get(slot) {
+            return *t;
+        }
+        let rec = &self.tris[self.tri_of_slot(slot)];
+        let p = &self.geometry.positions;
+        SoaTriangle::new(rec.vertices.map(|v| vec3a(p[v as usize] * self.scale)))
+    }
+
+    /// The number of BVH slots.
+    fn slot_count(&self) -> usize {
+        if self.slot_to_tri.is_empty() {
+            self.tris.len()
+        } else {
+            self.slot_to_tri.len()
+        }
+    }
+
     #[inline]
     fn tri_of_slot(&self, slot: usize) -> usize {
         if self.slot_to_tri.is_empty() {
@@ -379,21 +408,35 @@ impl Scene {
     /// evaluated for triangles of MASK materials that the ray hits.
     #[inline(always)]
     fn test(&self, ray: &ShearedRay, tmax: f32, slot: usize) -> f32 {
-        let t = ray.intersect(&self.slots[slot], tmax);
+        self.test_triangle(ray, tmax, slot, &self.slot_triangle(slot))
+    }
+
+    /// [`Scene::test`] with the slot's triangle at hand (`tri`, from a leaf).
+    #[inline(always)]
+    fn test_triangle(&self, ray: &ShearedRay, tmax: f32, slot: usize, tri: &SoaTriangle) -> f32 {
+        let t = ray.intersect(tri, tmax);
         if self.any_masked && t < f32::INFINITY {
-            self.alpha_test(ray, slot, t)
+            self.alpha_test(ray, slot, tri, t)
         } else {
             t
         }
     }
 
-    /// [`Scene::test`] of the slots of a leaf packet in order, keeping the
-    /// first smallest distance (the alpha-masked path).
-    fn test_slots(&self, ray: &ShearedRay, tmax: f32, leaf: &Tri4) -> Option<(usize, f32)> {
+    /// [`Scene::test`] of the lanes of a leaf packet in order, keeping the
+    /// first smallest distance (the alpha-masked path): the slot, `t` and the
+    /// lane's triangle.
+    fn test_lanes(
+        &self,
+        ray: &ShearedRay,
+        tmax: f32,
+        leaf: &Tri4,
+    ) -> Option<(usize, f32, SoaTriangle)> {
         let first = leaf.first as usize;
-        closest_in_order(first..first + leaf.count as usize, tmax, |slot, tmax| {
-            self.test(ray, tmax, slot)
-        })
+        let (slot, t) =
+            closest_in_order(first..first + leaf.count as usize, tmax, |slot, tmax| {
+                self.test_triangle(ray, tmax, slot, &leaf.lane(slot - first))
+            })?;
+        Some((slot, t, leaf.lane(slot - first)))
     }
 
     /// The alpha mask of a hit at `t` on `slot`: `t`, or ∞ when cut out. Kept
@@ -401,10 +444,10 @@ impl Scene {
     /// be inlined into the traversal loop.
     #[cold]
     #[inline(never)]
-    fn alpha_test(&self, ray: &ShearedRay, slot: usize, t: f32) -> f32 {
+    fn alpha_test(&self, ray: &ShearedRay, slot: usize, triangle: &SoaTriangle, t: f32) -> f32 {
         let tri = self.tri_of_slot(slot);
         if let Some(cutoff) = self.cutoffs[self.tris[tri].material as usize] {
-            let b = ray.barycentrics(&self.slots[slot]);
+            let b = ray.barycentrics(triangle);
             // glTF 2.0 §3.9.4: MASK renders alpha ≥ cutoff, discards the rest.
             if self.base_color_at(tri, b).w < cutoff {
                 return f32::INFINITY;
@@ -578,14 +621,14 @@ impl Scene {
         let ray = self.to_bvh(ray);
         let sheared = ShearedRay::new(&ray);
         let mut best = (ray.tmax, usize::MAX);
-        for slot in 0..self.slots.len() {
+        for slot in 0..self.slot_count() {
             let t = self.test(&sheared, ray.tmax, slot);
             if t < best.0 {
                 best = (t, slot);
             }
         }
         (best.1 != usize::MAX).then(|| {
-            let b = sheared.barycentrics(&self.slots[best.1]);
+            let b = sheared.barycentrics(&self.slot_triangle(best.1));
             self.make_hit(&ray, b, best.1, best.0)
         })
     }
@@ -593,8 +636,8 @@ impl Scene {
     /// [`Scene::intersect_brute_force`] of every ray of `rays`, with identical
     /// results (each ray still scans the slots in increasing order and keeps the
     /// first smallest t), but tiled: the rays of the batch meet a block of
-    /// triangles while it is in cache, so a 10⁶-triangle scene (48 MB of slots)
-    /// is read from memory once per batch instead of once per ray.
+    /// triangles while it is in cache, so a 10⁶-triangle scene (48 MB of slot
+    /// triangles) is assembled once per batch instead of once per ray.
     pub fn intersect_brute_force_many(&self, rays: &[Ray]) -> Vec<Option<Hit>> {
         // 2048 slots × 48 B = 96 KiB: the block stays in L2 across the batch.
         const BLOCK: usize = 2048;
@@ -607,11 +650,15 @@ impl Scene {
             .collect();
         let mut best: Vec<(f32, usize)> =
             prepared.iter().map(|(r, _)| (r.tmax, usize::MAX)).collect();
-        for start in (0..self.slots.len()).step_by(BLOCK) {
-            let end = (start + BLOCK).min(self.slots.len());
+        let slots = self.slot_count();
+        let mut block = Vec::with_capacity(BLOCK);
+        for start in (0..slots).step_by(BLOCK) {
+            let end = (start + BLOCK).min(slots);
+            block.clear();
+            block.extend((start..end).map(|slot| self.slot_triangle(slot)));
             for ((ray, sheared), best) in prepared.iter().zip(best.iter_mut()) {
-                for slot in start..end {
-                    let t = self.test(sheared, ray.tmax, slot);
+                for (slot, tri) in (start..end).zip(&block) {
+                    let t = self.test_triangle(sheared, ray.tmax, slot, tri);
                     if t < best.0 {
                         *best = (t, slot);
                     }
@@ -622,8 +669,14 @@ impl Scene {
             .iter()
             .zip(best)
             .map(|((ray, sheared), (t, slot))| {
-                (slot != usize::MAX)
-                    .then(|| self.make_hit(ray, sheared.barycentrics(&self.slots[slot]), slot, t))
+                (slot != usize::MAX).then(|| {
+                    self.make_hit(
+                        ray,
+                        sheared.barycentrics(&self.slot_triangle(slot)),
+                        slot,
+                        t,
+                    )
+                })
             })
             .collect()
     }
@@ -637,7 +690,7 @@ impl Scene {
         }
         let ray = self.to_bvh(&Ray::new(vec3a(origin), vec3a(direction), 0.0, t_max));
         let sheared = ShearedRay::new(&ray);
-        (0..self.slots.len()).any(|slot| self.test(&sheared, ray.tmax, slot) < ray.tmax)
+        (0..self.slot_count()).any(|slot| self.test(&sheared, ray.tmax, slot) < ray.tmax)
     }
 
     /// The [`PrimitiveHit`] of a hit at `t` (BVH frame) on `slot` with
@@ -963,7 +1016,8 @@ impl Primitives for Tester<'_> {
     #[inline(always)]
     fn single(&mut self, tmax: f32, leaf: &Single) -> f32 {
         if self.scene.any_masked {
-            self.scene.test(self.ray, tmax, leaf.first as usize)
+            self.scene
+                .test_triangle(self.ray, tmax, leaf.first as usize, &leaf.tri)
         } else {
             self.ray.intersect(&leaf.tri, tmax)
         }
@@ -972,8 +1026,8 @@ impl Primitives for Tester<'_> {
     #[inline(always)]
     fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32, BaryTerms)> {
         if self.scene.any_masked {
-            let (slot, t) = self.scene.test_slots(self.ray, tmax, leaf)?;
-            Some((slot, t, self.ray.bary_terms(&self.scene.slots[slot])))
+            let (slot, t, tri) = self.scene.test_lanes(self.ray, tmax, leaf)?;
+            Some((slot, t, self.ray.bary_terms(&tri)))
         } else {
             self.ray.intersect4(leaf, tmax)
         }
@@ -1002,7 +1056,7 @@ fn closest<T: NodeTest>(
     let found = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
     let bary = found
         .bary
-        .unwrap_or_else(|| sheared.barycentrics(&scene.slots[found.slot]));
+        .unwrap_or_else(|| sheared.barycentrics(&scene.slot_triangle(found.slot)));
     Some((r, found.slot, found.t, bary))
 }
 
@@ -1160,9 +1214,9 @@ impl Job for IntersectStream<'_> {
                     continue;
                 }
                 hits[w.index[k]] = bvh.finish(Query::Closest, &w.walk[k], &f).map(|found| {
-                    let b = found
-                        .bary
-                        .unwrap_or_else(|| w.sheared[k].barycentrics(&scene.slots[found.slot]));
+                    let b = found.bary.unwrap_or_else(|| {
+                        w.sheared[k].barycentrics(&scene.slot_triangle(found.slot))
+                    });
                     scene.primitive_hit(found.t, b, found.slot)
                 });
                 if next < rays.len() {

@@ -1,7 +1,7 @@
 //! BVH2 → wide BVH conversion: the dynamic program of Ylitie et al. 2017 (§4.1,
 //! "Wide BVH construction"; cost model as in obvhs' `Bvh2Converter`, after J.
 //! van Bergen's GPU-Raytracer), then the emission of the wide layout of
-//! `bvh.rs` ([`WideNode`]s, leaves, slot triangles) straight from the BVH2 and
+//! `bvh.rs` ([`WideNode`]s, leaves, slot numbering) straight from the BVH2 and
 //! the program's decisions.
 //!
 //! The bottom-up pass keeps the per-node cost table on the stack of its
@@ -129,10 +129,9 @@ pub(crate) struct Wide {
     pub(crate) singles: Vec<Single>,
     /// Leaves of 2–4 triangles, in emission order (hence by first slot).
     pub(crate) packets: Vec<Tri4>,
-    /// The input triangle of each slot (obvhs' `primitive_indices`).
+    /// The input triangle of each slot (obvhs' `primitive_indices`). The
+    /// leaves hold the slots' triangles; there is no separate slot array.
     pub(crate) prims: Vec<u32>,
-    /// The triangle of each slot.
-    pub(crate) slots: Vec<SoaTriangle>,
     /// Levels of wide nodes (1 for a root without inner children).
     pub(crate) depth: usize,
 }
@@ -479,7 +478,6 @@ pub(super) fn bvh2_to_wide(
             singles: Vec::new(),
             packets: Vec::new(),
             prims: Vec::new(),
-            slots: Vec::new(),
             depth: 1,
         };
     }
@@ -503,19 +501,16 @@ pub(super) fn bvh2_to_wide(
     let mut nodes = filled(
         root.counts.nodes(),
         WideNode::new(&[Aabb::empty(); 8], &[Child::Empty; 8]),
-        Pages::Huge,
     );
-    let mut singles = filled(root.counts.singles(), Single { first: 0, tri }, Pages::Huge);
-    let mut packets = filled(root.counts.packets(), Tri4::new(&[tri], 0), Pages::Huge);
+    let mut singles = filled(root.counts.singles(), Single { first: 0, tri });
+    let mut packets = filled(root.counts.packets(), Tri4::new(&[tri], 0));
     let mut prims = vec![0u32; root.prims as usize];
-    let mut slots = filled(root.prims as usize, tri, Pages::Small);
 
     // The root counts itself: `nodes` is not empty.
     let (root_node, descendants) = nodes.split_at_mut(1);
     let mut dest = Dest {
         nodes: Region::new(descendants, 1),
         prims: Region::new(&mut prims, 0),
-        slots: Region::new(&mut slots, 0),
         singles: Region::new(&mut singles, 0),
         packets: Region::new(&mut packets, 0),
     };
@@ -527,31 +522,17 @@ pub(super) fn bvh2_to_wide(
         singles,
         packets,
         prims,
-        slots,
         depth,
     }
 }
 
-/// How an output buffer's pages are backed.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Pages {
-    /// Huge pages advised ([`advise_huge_pages`]): what the traversal reads.
-    Huge,
-    /// The default: the slot triangles (never advised before either; read by
-    /// the brute-force and alpha-mask paths, not the wide traversal).
-    /// Advising them too, 5 alternating runs at load 6 on the 10⁶-triangle
-    /// sphere: the fill took 36–352 ms against 49–56 ms (the kernel
-    /// compacting memory for 24 more huge pages).
-    Small,
-}
-
 /// `len` copies of `value`, written in parallel (the emission overwrites
-/// them; the fill is where the fresh pages are faulted in, on every thread).
-fn filled<T: Clone + Send + Sync>(len: usize, value: T, pages: Pages) -> Vec<T> {
+/// them; the fill is where the fresh pages are faulted in, on every thread),
+/// huge pages advised first ([`advise_huge_pages`]): the traversal reads
+/// these arrays.
+fn filled<T: Clone + Send + Sync>(len: usize, value: T) -> Vec<T> {
     let mut v = Vec::with_capacity(len);
-    if pages == Pages::Huge {
-        advise_huge_pages(&v);
-    }
+    advise_huge_pages(&v);
     v.par_extend(rayon::iter::repeat_n(value, len));
     v
 }
@@ -589,7 +570,6 @@ impl<'a, T> Region<'a, T> {
 struct Dest<'a> {
     nodes: Region<'a, WideNode>,
     prims: Region<'a, u32>,
-    slots: Region<'a, SoaTriangle>,
     singles: Region<'a, Single>,
     packets: Region<'a, Tri4>,
 }
@@ -601,7 +581,6 @@ impl<'a> Dest<'a> {
         Dest {
             nodes: self.nodes.take(s.counts.nodes() - 1),
             prims: self.prims.take(s.prims as usize),
-            slots: self.slots.take(s.prims as usize),
             singles: self.singles.take(s.counts.singles()),
             packets: self.packets.take(s.counts.packets()),
         }
@@ -610,7 +589,6 @@ impl<'a> Dest<'a> {
     fn is_empty(&self) -> bool {
         self.nodes.items.is_empty()
             && self.prims.items.is_empty()
-            && self.slots.items.is_empty()
             && self.singles.items.is_empty()
             && self.packets.items.is_empty()
     }
@@ -721,20 +699,21 @@ impl Emitter<'_> {
             n += 1;
         });
         let prims = &prims[..n];
-        dest.prims.take(n).items.copy_from_slice(prims);
-        let slots = dest.slots.take(n);
-        for (slot, &p) in slots.items.iter_mut().zip(prims) {
+        let slots = dest.prims.take(n);
+        slots.items.copy_from_slice(prims);
+        let mut tris = [SoaTriangle::new([Vec3A::ZERO; 3]); MAX_LEAF as usize];
+        for (tri, &p) in tris.iter_mut().zip(prims) {
             let t = &self.triangles[p as usize];
-            *slot = SoaTriangle::new([t.v0, t.v1, t.v2]);
+            *tri = SoaTriangle::new([t.v0, t.v1, t.v2]);
         }
         let first = slots.base as u32;
         if n == 1 {
             Child::Single(dest.singles.push(Single {
                 first,
-                tri: slots.items[0],
+                tri: tris[0],
             }))
         } else {
-            Child::Packet(dest.packets.push(Tri4::new(slots.items, first)))
+            Child::Packet(dest.packets.push(Tri4::new(&tris[..n], first)))
         }
     }
 }
