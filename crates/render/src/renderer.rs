@@ -283,7 +283,7 @@ pub fn probe_ray(
             });
         }
         SamplerKind::Sobol => {
-            let mut s = PixelSobol::new(settings.seed);
+            let mut s = PixelSobol::new(settings.seed, settings.spp);
             run(&mut |i| {
                 s.start_pixel_sample(UVec2::ZERO, i);
                 let _jitter = s.next_2d();
@@ -574,7 +574,7 @@ fn render_tile(
             settings,
             rect,
             stopped,
-            PixelSobol::new(settings.seed),
+            PixelSobol::new(settings.seed, settings.spp),
         ),
     }
 }

@@ -20,7 +20,20 @@
 //!   columns of the set bits, so four lookups give both): a 2D draw reverses
 //!   bits once (x86-64 has no bit-reverse instruction) instead of 5 times;
 //! - [`SkipSampler`]: a dimension whose value the estimator would not use
-//!   (no emissive triangles, a black environment) is skipped, not computed.
+//!   (no emissive triangles, a black environment) is skipped, not computed;
+//! - blocks of [`LANES`] samples: the render loop draws a pixel's samples in
+//!   index order, and a dimension's value is the same function of the index
+//!   for every sample of the pixel, so the first sample of an aligned block of
+//!   8 indices that draws a dimension computes it for all 8, in SIMD lanes
+//!   (the integer steps are lane-wise, so the compiler vectorizes them), and
+//!   the block's other samples read it. Only blocks that lie inside
+//!   `0 .. samples_per_pixel` are computed so; the last, partial one is drawn
+//!   sample by sample. A block computes each dimension any of its samples
+//!   draws, for all 8 (13 dimensions a block on the Cornell box), at 89
+//!   instructions (AVX2) against ≈ 75 for
+//!   one sample's scalar 2D draw: the Cornell box's `path` render (64²,
+//!   16 spp, callgrind) went from 411.7 to 400.6 M instructions, with the
+//!   same image.
 //!
 //! Determinism is unchanged: every value is still a function of
 //! (seed, pixel, sample index, dimension) only; the cache holds only such
@@ -128,12 +141,26 @@ pub(crate) trait SkipSampler: Sampler {
 /// A PCG stream advances by the draws; skipping is drawing.
 impl SkipSampler for brdf::PcgSampler {}
 
-/// `brdf::SobolSampler` with the per-pixel hash prefix and seed cache of the
-/// module docs. One per tile (or per thread): the cache belongs to the pixel
-/// of the last `start_pixel_sample`.
+/// Samples whose values of a dimension are computed together (module docs).
+pub(crate) const LANES: usize = 8;
+
+/// One dimension's values for the [`LANES`] samples of a block: the first
+/// coordinate (a 1D draw's value) and the second.
+#[derive(Clone, Copy, Debug, Default)]
+struct BlockValues {
+    x: [f32; LANES],
+    y: [f32; LANES],
+}
+
+/// `brdf::SobolSampler` with the per-pixel hash prefix, seed cache and sample
+/// blocks of the module docs. One per tile (or per thread): the caches belong
+/// to the pixel of the last `start_pixel_sample`.
 #[derive(Clone, Debug)]
 pub(crate) struct PixelSobol {
     seed: u64,
+    /// Samples the caller draws per pixel: indices `0 .. samples_per_pixel`,
+    /// the range whose full blocks are computed lane-wise.
+    samples_per_pixel: u32,
     /// The pixel `pixel_hash` and `seeds` belong to; `None` before the first sample.
     cached_pixel: Option<UVec2>,
     /// `hash_words(&[seed, x, y])`: the hash state before the dimension word.
@@ -144,18 +171,42 @@ pub(crate) struct PixelSobol {
     /// `index.reverse_bits()`.
     index_reversed: u32,
     dimension: u32,
+    /// `true` when blocks are computed lane-wise on this CPU ([`blocks_pay`]).
+    lanes: bool,
+    /// `true` when the current sample's block is computed lane-wise.
+    in_block: bool,
+    /// First index of the current block (a multiple of [`LANES`]).
+    block_base: u32,
+    /// Identifies the current (pixel, block); `values[d]` is valid for it
+    /// when `stamps[d] == block_id`. Never 0, the stamp of an empty slot.
+    block_id: u64,
+    /// The block's indices, bit-reversed.
+    block_reversed: [u32; LANES],
+    /// Dimension `d`'s values for the block, when `stamps[d] == block_id`.
+    values: Vec<BlockValues>,
+    stamps: Vec<u64>,
 }
 
 impl PixelSobol {
-    pub fn new(seed: u64) -> PixelSobol {
+    /// A sampler for pixels drawn at indices `0 .. samples_per_pixel` (any
+    /// other index is drawn correctly too, sample by sample).
+    pub fn new(seed: u64, samples_per_pixel: u32) -> PixelSobol {
         PixelSobol {
             seed,
+            samples_per_pixel,
             cached_pixel: None,
             pixel_hash: 0,
             seeds: Vec::new(),
             index: 0,
             index_reversed: 0,
             dimension: 0,
+            lanes: blocks_pay(),
+            in_block: false,
+            block_base: 0,
+            block_id: 0,
+            block_reversed: [0; LANES],
+            values: Vec::new(),
+            stamps: Vec::new(),
         }
     }
 
@@ -204,14 +255,138 @@ impl PixelSobol {
         }
         s
     }
+
+    /// Starts the block of indices `base .. base + LANES` (of the current
+    /// pixel): no dimension's values are computed for it yet.
+    fn new_block(&mut self, base: u32) {
+        self.block_base = base;
+        self.block_id += 1;
+        self.in_block = self.lanes
+            && base
+                .checked_add(LANES as u32)
+                .is_some_and(|end| end <= self.samples_per_pixel);
+        for (k, r) in self.block_reversed.iter_mut().enumerate() {
+            *r = base.wrapping_add(k as u32).reverse_bits();
+        }
+    }
+
+    /// The current dimension's `(x, y)` for the current sample, from the
+    /// block's values (computing them for the whole block first if this is
+    /// the block's first sample to draw the dimension); advances the
+    /// dimension. `None` past [`MAX_CACHED_DIMENSIONS`] (not advanced).
+    #[inline(always)]
+    fn block_draw(&mut self) -> Option<(f32, f32)> {
+        let d = self.dimension as usize;
+        let lane = (self.index - self.block_base) as usize;
+        if let (Some(v), Some(&stamp)) = (self.values.get(d), self.stamps.get(d))
+            && stamp == self.block_id
+        {
+            self.dimension += 1;
+            return Some((v.x[lane], v.y[lane]));
+        }
+        if d >= MAX_CACHED_DIMENSIONS {
+            return None;
+        }
+        let v = self.fill_block(d);
+        Some((v.x[lane], v.y[lane]))
+    }
+
+    /// Computes dimension `d` (the current one) for the block and stores it;
+    /// advances the dimension.
+    #[inline(never)]
+    fn fill_block(&mut self, d: usize) -> BlockValues {
+        let seeds = self.dimension_seeds();
+        // SAFETY: `in_block` (the only caller's condition) requires
+        // `self.lanes`, which `blocks_pay` set only on a CPU with AVX2.
+        #[cfg(target_arch = "x86_64")]
+        let v = unsafe { block_values_avx2(&self.block_reversed, seeds) };
+        #[cfg(not(target_arch = "x86_64"))]
+        let v = block_values(&self.block_reversed, seeds);
+        if d >= self.values.len() {
+            self.values.resize(d + 1, BlockValues::default());
+            self.stamps.resize(d + 1, 0);
+        }
+        self.values[d] = v;
+        self.stamps[d] = self.block_id;
+        v
+    }
+}
+
+/// The Sobol generator matrix of the second dimension between bit reversals:
+/// `superset_xor(i) = sobol_dim1(i).reverse_bits()`, which [`SHUFFLE_BYTES`]
+/// tabulates. The direction numbers `vⱼ = vⱼ₋₁ ⊕ (vⱼ₋₁ >> 1)`, `v₀ = 2³¹`
+/// are the rows of Pascal's triangle mod 2: `vⱼ` has bit `31 − r` set iff
+/// `C(j, r)` is odd, iff `r ⊆ j` bitwise (Lucas' theorem). So bit `r` of the
+/// reversed result is the XOR of the bits `j ⊇ r` of `i`: the superset
+/// transform over the 5-bit bit positions, one step per position bit (bit `r`
+/// takes bit `r + 2ᵏ` where bit `k` of `r` is 0), 15 lane-wise operations
+/// instead of four table lookups.
+#[inline(always)]
+fn superset_xor(mut z: u32) -> u32 {
+    z ^= (z >> 1) & 0x5555_5555;
+    z ^= (z >> 2) & 0x3333_3333;
+    z ^= (z >> 4) & 0x0f0f_0f0f;
+    z ^= (z >> 8) & 0x00ff_00ff;
+    z ^= z >> 16;
+    z
+}
+
+/// The [`Sampler`] draws' values of one dimension for a block's samples
+/// (their indices bit-reversed in `reversed`), lane by lane the operations of
+/// [`PixelSobol::next_2d`] (whose first coordinate is also `next_1d`'s value),
+/// with [`superset_xor`] for the table lookups. Every step is lane-wise
+/// integer arithmetic (32-bit multiplies, shifts, masks, bit reversals), so
+/// the compiler computes each over the lanes in a few SIMD instructions
+/// where the CPU has 32-bit lane multiplies ([`block_values_avx2`]).
+#[inline(always)]
+fn block_values(reversed: &[u32; LANES], [s_index, s_x, s_y]: [u32; 3]) -> BlockValues {
+    let mut v = BlockValues::default();
+    for ((&r, vx), vy) in reversed.iter().zip(&mut v.x).zip(&mut v.y) {
+        // i = reverse(lk(reverse(index), s_index)) = nested_uniform_scramble(index, s_index).
+        let i = laine_karras(r, s_index).reverse_bits();
+        let x = laine_karras(i, s_x);
+        let y = laine_karras(superset_xor(i), s_y);
+        *vx = to_unit_f32(x.reverse_bits());
+        *vy = to_unit_f32(y.reverse_bits());
+    }
+    v
+}
+
+/// [`block_values`] compiled for AVX2 (8 lanes a register). Without AVX2
+/// (SSE2 has no 32-bit lane multiply) the compiler keeps the lanes scalar,
+/// which is no faster than drawing sample by sample, so blocks are then not
+/// used ([`blocks_pay`]).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn block_values_avx2(reversed: &[u32; LANES], seeds: [u32; 3]) -> BlockValues {
+    block_values(reversed, seeds)
+}
+
+/// Whether blocks are computed lane-wise on this CPU ([`block_values_avx2`]).
+#[cfg(target_arch = "x86_64")]
+fn blocks_pay() -> bool {
+    std::arch::is_x86_feature_detected!("avx2")
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn blocks_pay() -> bool {
+    false
 }
 
 impl Sampler for PixelSobol {
     fn start_pixel_sample(&mut self, pixel: UVec2, index: u32) {
+        let base = index - index % LANES as u32;
         if self.cached_pixel != Some(pixel) {
             self.cached_pixel = Some(pixel);
             self.pixel_hash = hash_words(&[self.seed, u64::from(pixel.x), u64::from(pixel.y)]);
             self.seeds.clear();
+            self.new_block(base);
+        } else if base != self.block_base {
+            self.new_block(base);
         }
         self.index = index;
         self.index_reversed = index.reverse_bits();
@@ -221,6 +396,11 @@ impl Sampler for PixelSobol {
     // brdf: x = nested_uniform_scramble(i.reverse_bits(), s_x) = reverse(lk(i, s_x)).
     #[inline(always)]
     fn next_1d(&mut self) -> f32 {
+        if self.in_block
+            && let Some((x, _)) = self.block_draw()
+        {
+            return x;
+        }
         let [s_index, s_x, _] = self.dimension_seeds();
         // i = nested_uniform_scramble(index, s_index) = reverse(lk(reverse(index), s_index)).
         let i = shuffled_pair(laine_karras(self.index_reversed, s_index)) as u32;
@@ -230,6 +410,11 @@ impl Sampler for PixelSobol {
     // brdf: y = nested_uniform_scramble(sobol_dim1(i), s_y) = reverse(lk(reverse(sobol_dim1(i)), s_y)).
     #[inline(always)]
     fn next_2d(&mut self) -> Vec2 {
+        if self.in_block
+            && let Some((x, y)) = self.block_draw()
+        {
+            return Vec2::new(x, y);
+        }
         let [s_index, s_x, s_y] = self.dimension_seeds();
         // i = reverse(j) (`shuffled_index`) and the reversed second
         // coordinate from the same four table lookups.
@@ -285,16 +470,20 @@ mod tests {
                 brdf::sampler::sobol_dim1(i).reverse_bits(),
                 "j {j:#x}"
             );
+            assert_eq!(superset_xor(i), (pair >> 32) as u32, "j {j:#x}");
         }
     }
 
     /// Draw for draw equal to `brdf::SobolSampler`: pixels revisited out of
     /// order, indices in any order, paths of random length (some past the
     /// cached dimensions), 1D and 2D draws mixed.
+    /// With blocks (`samples_per_pixel` 64: indices below it are drawn from
+    /// blocks, the others one by one; `u32::MAX`: almost all from blocks) and
+    /// without (1, fewer than a block).
     #[test]
     fn equals_brdf_sobol_bit_for_bit() {
-        for seed in [0u64, 1, 0xdead_beef_cafe] {
-            let mut fast = PixelSobol::new(seed);
+        for (seed, spp) in [(0u64, 64), (1, u32::MAX), (0xdead_beef_cafe, 1), (5, 64)] {
+            let mut fast = PixelSobol::new(seed, spp);
             let mut reference = SobolSampler::new(seed);
             let mut st = seed ^ 0x1234;
             let pixels = [
@@ -305,12 +494,15 @@ mod tests {
             ];
             for round in 0..400 {
                 let pixel = pixels[(splitmix(&mut st) % 4) as usize];
-                let samples = 1 + splitmix(&mut st) % 8;
-                for _ in 0..samples {
-                    let index = if round % 3 == 0 {
-                        splitmix(&mut st) as u32
-                    } else {
-                        (splitmix(&mut st) % 64) as u32
+                let samples = 1 + splitmix(&mut st) % 20;
+                let start = (splitmix(&mut st) % 64) as u32;
+                for k in 0..samples as u32 {
+                    // Random indices, and runs of consecutive ones (a block's
+                    // later samples read what its first computed).
+                    let index = match round % 3 {
+                        0 => splitmix(&mut st) as u32,
+                        1 => start + k,
+                        _ => (splitmix(&mut st) % 64) as u32,
                     };
                     fast.start_pixel_sample(pixel, index);
                     reference.start_pixel_sample(pixel, index);
@@ -335,14 +527,14 @@ mod tests {
                             assert_eq!(
                                 a.to_bits(),
                                 b.to_bits(),
-                                "1d seed {seed} {pixel} {index} dim {d}"
+                                "1d seed {seed} spp {spp} {pixel} {index} dim {d}"
                             );
                         } else {
                             let (a, b) = (fast.next_2d(), reference.next_2d());
                             assert_eq!(
                                 (a.x.to_bits(), a.y.to_bits()),
                                 (b.x.to_bits(), b.y.to_bits()),
-                                "2d seed {seed} {pixel} {index} dim {d}"
+                                "2d seed {seed} spp {spp} {pixel} {index} dim {d}"
                             );
                         }
                     }
