@@ -546,7 +546,16 @@ impl Scene {
             && let Some(bvh) = self.accel.packet_bvh()
         {
             for (rays, hits) in rays.chunks(PACKET_LANES).zip(hits.chunks_mut(PACKET_LANES)) {
-                bvh.run_packet(IntersectPacket(self, rays, hits, make));
+                // `packet_bvh` is `Some` only with AVX, so the job runs; were
+                // it not to, the rays would still be traced, one by one.
+                if bvh
+                    .run_packet(IntersectPacket(self, rays, hits, make))
+                    .is_none()
+                {
+                    for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+                        *hit = single(self, ray);
+                    }
+                }
             }
             return;
         }
@@ -607,7 +616,12 @@ impl Scene {
             && let Some(bvh) = self.accel.packet_bvh()
         {
             for (rays, out) in rays.chunks(PACKET_LANES).zip(out.chunks_mut(PACKET_LANES)) {
-                bvh.run_packet(OccludedPacket(self, rays, out));
+                // As in `closest_packets`: one by one if the job did not run.
+                if bvh.run_packet(OccludedPacket(self, rays, out)).is_none() {
+                    for (r, o) in rays.iter().zip(out.iter_mut()) {
+                        *o = self.occluded(r.origin, r.direction, r.t_max);
+                    }
+                }
             }
             return;
         }
