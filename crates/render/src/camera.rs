@@ -109,34 +109,47 @@ impl CameraModel {
         // NDC in [-1, 1], +y up.
         let nx = 2.0 * raster.x / self.width as f32 - 1.0;
         let ny = 1.0 - 2.0 * raster.y / self.height as f32;
+        // In `Vec3A` lanes: each lane's products and sums are those of the
+        // `Vec3` formulas (`normalize`, `transform_vector3`,
+        // `normalize_or_zero`) in the same order, so the ray is the same bit
+        // for bit, without repacking three scalars per vector.
         let (o, d_cam, znear) = match self.kind {
             CameraKind::Perspective {
                 tan_half,
                 aspect,
                 znear,
             } => {
-                let d = Vec3::new(nx * tan_half * aspect, ny * tan_half, -1.0).normalize();
+                let d = Vec3A::new(nx * tan_half * aspect, ny * tan_half, -1.0);
+                let d = d * (1.0 / d.dot(d).sqrt());
                 // The near plane z = −znear is reached at t = znear / |d.z|.
-                (self.position, d, znear / -d.z)
+                (Vec3A::from(self.position), d, znear / -d.z)
             }
             CameraKind::Orthographic {
                 half_w,
                 half_h,
                 znear,
             } => (
-                self.world_from_camera
-                    .transform_point3(Vec3::new(nx * half_w, ny * half_h, 0.0)),
-                Vec3::NEG_Z,
+                Vec3A::from(self.world_from_camera.transform_point3(Vec3::new(
+                    nx * half_w,
+                    ny * half_h,
+                    0.0,
+                ))),
+                Vec3A::NEG_Z,
                 znear,
             ),
         };
-        let d = self
-            .world_from_camera
-            .transform_vector3(d_cam)
-            .normalize_or_zero();
+        let d = self.world_from_camera.transform_vector3a(d_cam);
+        // `normalize_or_zero`: `rcp.is_finite() && rcp > 0` as two float
+        // comparisons (both false for NaN), not integer tests on the bits.
+        let rcp = 1.0 / d.dot(d).sqrt();
+        let d = if rcp > 0.0 && rcp < f32::INFINITY {
+            d * rcp
+        } else {
+            Vec3A::ZERO
+        };
         // `Ray::new` bit for bit, its inverse direction in lanes (`d` is unit
         // or zero, so finite).
-        bvh_scene::finite_ray(Vec3A::from(o), Vec3A::from(d), znear, f32::INFINITY)
+        bvh_scene::finite_ray(o, d, znear, f32::INFINITY)
     }
 
     /// The raster position (pixel units, `y` down) whose ray passes through the

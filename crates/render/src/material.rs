@@ -198,6 +198,33 @@ fn sample_out_of_line(m: &Material, wo: Vec3, uc: f32, u: Vec2) -> Option<brdf::
     m.sample(wo, uc, u)
 }
 
+/// A [`PhysicalBsdf`] with what the path tracer asks of it at every vertex
+/// ([`PhysicalBsdf::albedo`], [`PhysicalBsdf::is_black`],
+/// [`PhysicalBsdf::uses_lobe_choice`]) computed once, when the BSDF is made:
+/// for a material whose BSDF is a constant ([`MaterialTable`]) that is once
+/// per render instead of once per hit.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadedBsdf {
+    pub bsdf: PhysicalBsdf,
+    /// `bsdf.albedo()`.
+    pub albedo: Vec3,
+    /// `bsdf.is_black()`.
+    pub black: bool,
+    /// `bsdf.uses_lobe_choice()`.
+    pub lobe_choice: bool,
+}
+
+impl ShadedBsdf {
+    pub fn new(bsdf: PhysicalBsdf) -> ShadedBsdf {
+        ShadedBsdf {
+            bsdf,
+            albedo: bsdf.albedo(),
+            black: bsdf.is_black(),
+            lobe_choice: bsdf.uses_lobe_choice(),
+        }
+    }
+}
+
 /// Both readings of the material at one surface point.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceMaterial {
@@ -240,11 +267,13 @@ pub struct MaterialTable {
 
 #[derive(Clone, Copy, Debug)]
 enum MaterialEntry {
-    Lecture(SurfaceMaterial),
+    /// The material and its BSDF as [`ShadedBsdf`].
+    Lecture(SurfaceMaterial, ShadedBsdf),
     Pbr {
         base: Vec3,
         metallic_roughness: Vec2,
         material: SurfaceMaterial,
+        shaded: ShadedBsdf,
     },
 }
 
@@ -261,12 +290,19 @@ impl MaterialTable {
             .map(|m| {
                 let base = m.base_color.truncate().max(Vec3::ZERO);
                 match m.lecture {
-                    Some(lp) => MaterialEntry::Lecture(from_lecture(lecture_coeffs(&lp), base)),
-                    None => MaterialEntry::Pbr {
-                        base,
-                        metallic_roughness: Vec2::new(m.metallic, m.roughness),
-                        material: from_pbr(base, m.metallic, m.roughness),
-                    },
+                    Some(lp) => {
+                        let material = from_lecture(lecture_coeffs(&lp), base);
+                        MaterialEntry::Lecture(material, ShadedBsdf::new(material.bsdf))
+                    }
+                    None => {
+                        let material = from_pbr(base, m.metallic, m.roughness);
+                        MaterialEntry::Pbr {
+                            base,
+                            metallic_roughness: Vec2::new(m.metallic, m.roughness),
+                            material,
+                            shaded: ShadedBsdf::new(material.bsdf),
+                        }
+                    }
                 }
             })
             .collect();
@@ -296,8 +332,56 @@ impl MaterialTable {
     #[inline(always)]
     pub fn bsdf_at<'a>(&'a self, scene: &Scene, hit: &Hit) -> Cow<'a, PhysicalBsdf> {
         match self.entries.get(hit.material as usize) {
-            Some(MaterialEntry::Lecture(m)) => Cow::Borrowed(&m.bsdf),
+            Some(MaterialEntry::Lecture(m, _)) => Cow::Borrowed(&m.bsdf),
             _ => self.bsdf_at_converted(scene, hit),
+        }
+    }
+
+    /// [`Self::bsdf_at`] as a [`ShadedBsdf`]: borrowed from the table where
+    /// the BSDF is a constant of the material, else converted at the hit into
+    /// `slot` (a caller's place for it, so no [`Cow`] is matched at every use).
+    ///
+    /// The lecture-extras case (a lookup) is inlined into the caller.
+    #[inline(always)]
+    pub fn shaded_at<'a>(
+        &'a self,
+        scene: &Scene,
+        hit: &Hit,
+        slot: &'a mut Option<ShadedBsdf>,
+    ) -> &'a ShadedBsdf {
+        match self.entries.get(hit.material as usize) {
+            Some(MaterialEntry::Lecture(_, shaded)) => shaded,
+            _ => self.shaded_at_converted(scene, hit, slot),
+        }
+    }
+
+    /// [`Self::shaded_at`] of a glTF PBR material or an unknown index.
+    #[inline(never)]
+    fn shaded_at_converted<'a>(
+        &'a self,
+        scene: &Scene,
+        hit: &Hit,
+        slot: &'a mut Option<ShadedBsdf>,
+    ) -> &'a ShadedBsdf {
+        if let Some(MaterialEntry::Pbr {
+            base: b,
+            metallic_roughness,
+            shaded,
+            ..
+        }) = self.entries.get(hit.material as usize)
+        {
+            let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
+            let mr = scene.metallic_roughness(hit);
+            if same_bits(&base.to_array(), &b.to_array())
+                && same_bits(&mr.to_array(), &metallic_roughness.to_array())
+            {
+                return shaded;
+            }
+            return slot.insert(ShadedBsdf::new(from_pbr(base, mr.x, mr.y).bsdf));
+        }
+        match self.bsdf_at_converted(scene, hit) {
+            Cow::Borrowed(b) => slot.insert(ShadedBsdf::new(*b)),
+            Cow::Owned(b) => slot.insert(ShadedBsdf::new(b)),
         }
     }
 
@@ -305,11 +389,12 @@ impl MaterialTable {
     #[inline(never)]
     fn bsdf_at_converted<'a>(&'a self, scene: &Scene, hit: &Hit) -> Cow<'a, PhysicalBsdf> {
         match self.entries.get(hit.material as usize) {
-            Some(MaterialEntry::Lecture(m)) => Cow::Borrowed(&m.bsdf),
+            Some(MaterialEntry::Lecture(m, _)) => Cow::Borrowed(&m.bsdf),
             Some(MaterialEntry::Pbr {
                 base: b,
                 metallic_roughness,
                 material,
+                ..
             }) => {
                 let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
                 let mr = scene.metallic_roughness(hit);
@@ -332,7 +417,7 @@ impl MaterialTable {
         };
         let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
         match entry {
-            MaterialEntry::Lecture(m) => SurfaceMaterial {
+            MaterialEntry::Lecture(m, _) => SurfaceMaterial {
                 base_color: base,
                 ..*m
             },
@@ -340,6 +425,7 @@ impl MaterialTable {
                 base: b,
                 metallic_roughness,
                 material,
+                ..
             } => {
                 let mr = scene.metallic_roughness(hit);
                 if same_bits(&base.to_array(), &b.to_array())
@@ -535,6 +621,13 @@ mod tests {
                     assert_eq!(
                         format!("{:?}", *bsdf),
                         format!("{:?}", b.bsdf),
+                        "{name} ray {k}"
+                    );
+                    let mut slot = None;
+                    let shaded = table.shaded_at(&scene, &hit, &mut slot);
+                    assert_eq!(
+                        format!("{shaded:?}"),
+                        format!("{:?}", ShadedBsdf::new(b.bsdf)),
                         "{name} ray {k}"
                     );
                     // Debug prints every f32 exactly (and -0 apart from 0).

@@ -53,7 +53,10 @@ pub(super) fn li<S: SkipSampler>(
     // Radiance and throughput in `Vec3A` lanes (the `Vec3` products lane by lane).
     let mut l = Vec3A::ZERO;
     let mut beta = Vec3A::ONE;
-    let mut ray = *camera_ray;
+    // The ray being traced: the camera's, then `next` (where each
+    // continuation is built in place; no copy of either).
+    let mut next: Ray;
+    let mut ray: &Ray = camera_ray;
     let mut first: Option<SampleResult> = None;
     // Vertex the current ray left from and the BSDF pdf that chose its direction.
     let mut prev: Option<(Vec3, f32)> = None;
@@ -85,7 +88,7 @@ pub(super) fn li<S: SkipSampler>(
         };
         rays += 1;
         // Matched by reference: the hit stays where `intersect` wrote it.
-        let found = ctx.scene.intersect(&ray);
+        let found = ctx.scene.intersect(ray);
         let Some(hit) = &found else {
             if !env_black {
                 let dir = Vec3::from(ray.direction);
@@ -100,10 +103,12 @@ pub(super) fn li<S: SkipSampler>(
             }
             break;
         };
-        let bsdf = ctx.materials.bsdf_at(ctx.scene, hit);
-        let bsdf: &PhysicalBsdf = &bsdf;
+        // The BSDF and its per-vertex answers, precomputed per material.
+        let mut converted = None;
+        let shaded = ctx.materials.shaded_at(ctx.scene, hit, &mut converted);
+        let bsdf: &PhysicalBsdf = &shaded.bsdf;
         if first.is_none() {
-            first = Some(first_hit_aovs(Vec3::ZERO, hit, bsdf.albedo()));
+            first = Some(first_hit_aovs(Vec3::ZERO, hit, shaded.albedo));
         }
         // Emission found by the camera ray or by BSDF sampling (none on
         // materials with a zero emissive factor).
@@ -121,7 +126,7 @@ pub(super) fn li<S: SkipSampler>(
             }
         }
         // Segments so far: bounce + 1. Anything more makes segment bounce + 2.
-        if !depth.allows(bounce + 2) || bsdf.is_black() {
+        if !depth.allows(bounce + 2) || shaded.black {
             break;
         }
         let sp = ShadingPoint::new(hit, ray.direction);
@@ -159,7 +164,7 @@ pub(super) fn li<S: SkipSampler>(
         // The vertex's other numbers: the lobe choice (skipped for a
         // single-lobe BSDF, which ignores it: any value gives the same
         // sample) and the BSDF direction.
-        let uc = if bsdf.uses_lobe_choice() {
+        let uc = if shaded.lobe_choice {
             sampler.next_1d()
         } else {
             sampler.skip_1d();
@@ -231,7 +236,8 @@ pub(super) fn li<S: SkipSampler>(
             beta /= q;
         }
         prev = Some((sp.p.into(), s.pdf));
-        ray = next_ray;
+        next = next_ray;
+        ray = &next;
     }
     counters.rays += rays;
     let l = Vec3::from(l);
