@@ -501,11 +501,22 @@ impl PixelAccumulator {
         }
         self.alpha += f64::from(r.alpha);
         // AOVs of a finite sample are finite unless the geometry is broken; guard anyway.
-        if all_finite(r.albedo) {
+        // Both tested at once first: the common case takes one branch.
+        let (albedo, normal) = (Vec3A::from(r.albedo), Vec3A::from(r.normal));
+        let (albedo_ok, normal_ok) = (
+            albedo.abs().cmplt(Vec3A::INFINITY),
+            normal.abs().cmplt(Vec3A::INFINITY),
+        );
+        if (albedo_ok & normal_ok).all() {
             self.albedo += r.albedo;
-        }
-        if all_finite(r.normal) {
             self.normal += r.normal;
+        } else {
+            if albedo_ok.all() {
+                self.albedo += r.albedo;
+            }
+            if normal_ok.all() {
+                self.normal += r.normal;
+            }
         }
         if let Some(t) = r.depth.filter(|t| t.is_finite()) {
             self.depth_sum += f64::from(t);

@@ -137,15 +137,17 @@ impl Integrator {
         sampler: &mut S,
         counters: &mut Counters,
     ) -> SampleResult {
-        match *self {
-            Integrator::Albedo => albedo::li(ctx, ray, counters),
-            Integrator::Discrete => discrete::li(ctx, ray, counters),
-            Integrator::Direct => path::li(ctx, ray, sampler, counters, Depth::Segments(2)),
+        // `direct` is `path` of depth 2: one call site for both.
+        let depth = match *self {
+            Integrator::Albedo => return albedo::li(ctx, ray, counters),
+            Integrator::Discrete => return discrete::li(ctx, ray, counters),
             Integrator::Hemisphere(strategy) => {
-                hemisphere::li(ctx, ray, sampler, counters, strategy)
+                return hemisphere::li(ctx, ray, sampler, counters, strategy);
             }
-            Integrator::Path(depth) => path::li(ctx, ray, sampler, counters, depth),
-        }
+            Integrator::Direct => Depth::Segments(2),
+            Integrator::Path(depth) => depth,
+        };
+        path::li(ctx, ray, sampler, counters, depth)
     }
 }
 

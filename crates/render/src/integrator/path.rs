@@ -43,6 +43,9 @@ const RR_START_BOUNCE: u32 = 3;
 /// Upper bound of the continuation probability.
 const RR_MAX_CONTINUE: f32 = 0.95;
 
+/// Inlined into the render loop, so the scene constants it reads (slice
+/// pointers and lengths of `ctx`) are loaded once per tile, not per sample.
+#[inline(always)]
 pub(super) fn li<S: SkipSampler>(
     ctx: &SceneContext,
     camera_ray: &Ray,
