@@ -193,7 +193,7 @@
 use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
-    bvh2::{Bvh2, leaf_collapser::collapse, reinsertion::ReinsertionOptimizer},
+    bvh2::{Bvh2, leaf_collapser::collapse},
     ploc::{PlocBuilder, PlocSearchDistance, SortPrecision},
     splits::split_aabbs_preset,
     triangle::Triangle,
@@ -203,6 +203,7 @@ use rayon::iter::{IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelI
 use crate::BuildPreset;
 
 mod ploc;
+mod reinsert;
 
 pub(crate) use convert::{Child, Wide};
 
@@ -263,12 +264,40 @@ enum Ploc {
     Obvhs,
 }
 
+/// Which reinsertion optimizer improves the PLOC tree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Reinsert {
+    /// [`reinsert::optimize`]: no per-search allocation, fewer serial passes.
+    Ours,
+    /// obvhs' `ReinsertionOptimizer`: the same tree (tests compare them).
+    #[cfg(test)]
+    Obvhs,
+}
+
+/// Reinsertion of `bvh` at batch ratio `ratio` with obvhs' ratio sequence.
+fn reinsert_with(bvh: &mut Bvh2, ratio: f32, which: Reinsert) {
+    match which {
+        Reinsert::Ours => reinsert::optimize(bvh, ratio),
+        #[cfg(test)]
+        Reinsert::Obvhs => {
+            obvhs::bvh2::reinsertion::ReinsertionOptimizer::default().run(bvh, ratio, None)
+        }
+    }
+}
+
 /// PLOC + reinsertion: the binary tree both layouts start from.
 fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
     ploc_bvh2_with(triangles, config, Ploc::Ours)
 }
 
 fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bvh2 {
+    let mut bvh2 = ploc_only(triangles, config, which);
+    reinsert_with(&mut bvh2, config.reinsertion_batch_ratio, Reinsert::Ours);
+    bvh2
+}
+
+/// The PLOC tree (with pre-splits if `config` asks), before reinsertion.
+fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bvh2 {
     let mut aabbs: Vec<Aabb> = triangles.par_iter().map(Triangle::aabb).collect();
     let pad = box_padding(&aabbs);
     let mut bvh2 = if config.pre_split {
@@ -314,8 +343,6 @@ fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) 
         }
     };
     bvh2.uses_spatial_splits = config.pre_split;
-    let mut reinsertion = ReinsertionOptimizer::default();
-    reinsertion.run(&mut bvh2, config.reinsertion_batch_ratio, None);
     bvh2
 }
 
@@ -345,18 +372,22 @@ pub(crate) fn wide(triangles: &[Triangle], preset: BuildPreset) -> Wide {
 
 /// The binary BVH of `triangles` with leaves collapsed by SAH.
 pub(crate) fn bvh2(triangles: &[Triangle], preset: BuildPreset) -> Bvh2 {
+    bvh2_with(triangles, preset, Reinsert::Ours)
+}
+
+fn bvh2_with(triangles: &[Triangle], preset: BuildPreset, which: Reinsert) -> Bvh2 {
     let config = params(preset);
-    let mut bvh2 = ploc_bvh2(triangles, &config);
-    let mut reinsertion = ReinsertionOptimizer::default();
+    let mut bvh2 = ploc_only(triangles, &config, Ploc::Ours);
+    reinsert_with(&mut bvh2, config.reinsertion_batch_ratio, which);
     collapse(
         &mut bvh2,
         config.max_prims_per_leaf.clamp(1, 255),
         config.collapse_traversal_cost,
     );
-    reinsertion.run(
+    reinsert_with(
         &mut bvh2,
         config.reinsertion_batch_ratio * config.post_collapse_reinsertion_batch_ratio_multiplier,
-        None,
+        which,
     );
     bvh2.nodes.shrink_to_fit();
     bvh2

@@ -1,0 +1,536 @@
+//! Reinsertion optimizer: D. Meister and J. Bittner, "Parallel Reinsertion for
+//! Bounding Volume Hierarchy Optimization", Computer Graphics Forum 37(2)
+//! (Eurographics 2018), <https://meistdan.github.io/publications/prbvh/paper.pdf>,
+//! as obvhs 0.4 runs it (`bvh2::reinsertion::ReinsertionOptimizer::run(bvh,
+//! ratio, None)`, after A. Pérard-Gayot's `bvh` v2 `reinsertion_optimizer.h`):
+//! each pass takes the largest nodes by half area among the first `2k` nodes of
+//! the array as candidates, finds for each in parallel the move (remove the
+//! node and its parent, reinsert it as the sibling of another node) that
+//! decreases the tree's total half area the most, then applies the moves in
+//! order of decreasing gain, skipping any that touches a node an earlier move
+//! of the pass touched (§3.3, "conflicts"). The passes shrink the batch by the
+//! ratios 1, 1/3, 1/5 … 1/31 of `ratio · nodes`, as obvhs does.
+//!
+//! The output is obvhs' tree, node for node (the tests compare every node's
+//! bits, the primitive indices and the parent links): the same candidates in
+//! the same order (the same `rdst` radix sort of the same keys: its order of
+//! equal keys is its own, not a stable one, and decides the batch and, through
+//! the order of the moves, which of two equal-gain conflicting moves wins), the
+//! same float operations in the same order, the same sort of the moves. What
+//! differs is only the work around the algorithm:
+//! - obvhs' search stack (`fast_stack!`, 2 · `max_depth` entries: 192 for our
+//!   trees) is a fresh array zero-filled for each of the ≈ 2.4 · ratio · nodes
+//!   searches; here each rayon worker reuses one (`for_each_init`), with the
+//!   same bounded-stack behaviour (see [`Stack`]);
+//! - obvhs clears the whole `touched` array (one flag per node) before each of
+//!   the 16 passes; here only the flags the last pass set are cleared;
+//! - the candidates' half areas are computed in parallel.
+
+use obvhs::bvh2::{Bvh2, node::Bvh2Node};
+use rayon::{
+    iter::{
+        IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator,
+        ParallelIterator,
+    },
+    slice::ParallelSliceMut,
+};
+use rdst::{RadixKey, RadixSort};
+
+/// Reinsertion of `bvh` with batch ratio `batch_size_ratio` (the fraction of
+/// the nodes that are candidates in the first pass), obvhs'
+/// `ReinsertionOptimizer::default().run(bvh, batch_size_ratio, None)`.
+pub(crate) fn optimize(bvh: &mut Bvh2, batch_size_ratio: f32) {
+    if bvh.nodes.is_empty() || bvh.nodes[0].is_leaf() || batch_size_ratio <= 0.0 {
+        return;
+    }
+    bvh.init_parents_if_uninit();
+    let mut state = Passes {
+        candidates: Vec::new(),
+        reinsertions: Vec::new(),
+        touched: vec![false; bvh.nodes.len()],
+        touched_ids: Vec::new(),
+    };
+    bvh.children_are_ordered_after_parents = false;
+    // obvhs' default ratio sequence: 1/1, 1/3, … 1/31 of the first batch,
+    // "focusing more reinsertion time at the top of the bvh".
+    for n in (1..32).step_by(2) {
+        let ratio = 1.0 / n as f32;
+        let batch_size = (((bvh.nodes.len() as f32 * batch_size_ratio) * ratio) as usize).max(1);
+        let node_count = bvh.nodes.len().min(batch_size + 1);
+        state.find_candidates(bvh, node_count);
+        state.optimize_candidates(bvh, node_count - 1);
+    }
+}
+
+/// The buffers of the passes, reused from pass to pass.
+struct Passes {
+    candidates: Vec<Candidate>,
+    reinsertions: Vec<Reinsertion>,
+    /// Per node: touched by a move applied in this pass.
+    touched: Vec<bool>,
+    /// The nodes whose `touched` flag is set.
+    touched_ids: Vec<u32>,
+}
+
+impl Passes {
+    /// The `node_count · 2 − 1` nodes after the root, largest half area first
+    /// (obvhs: "takes the first node_count*2 nodes in the bvh and sorts them by
+    /// their half area", instead of the paper's selection over all nodes).
+    fn find_candidates(&mut self, bvh: &Bvh2, node_count: usize) {
+        let end = bvh.nodes.len().min(node_count * 2);
+        bvh.nodes[1..end]
+            .par_iter()
+            .enumerate()
+            .map(|(i, node)| Candidate {
+                node_id: i as u32 + 1,
+                cost: node.aabb().half_area(),
+            })
+            .collect_into_vec(&mut self.candidates);
+        self.candidates.radix_sort_unstable();
+    }
+
+    /// Finds the best move of each of the first `count` candidates (in
+    /// parallel) and applies them, best first, skipping conflicts.
+    fn optimize_candidates(&mut self, bvh: &mut Bvh2, count: usize) {
+        for &id in &self.touched_ids {
+            self.touched[id as usize] = false;
+        }
+        self.touched_ids.clear();
+
+        let capacity = stack_capacity(bvh.max_depth * 2);
+        let candidates = &self.candidates[..count];
+        self.reinsertions.resize(count, Reinsertion::default());
+        let (nodes, parents) = (&bvh.nodes[..], &bvh.parents[..]);
+        self.reinsertions
+            .par_iter_mut()
+            .zip(candidates.par_iter())
+            .for_each_init(
+                || Stack::new(capacity),
+                |stack, (reinsertion, candidate)| {
+                    *reinsertion =
+                        find_reinsertion(nodes, parents, candidate.node_id as usize, stack)
+                },
+            );
+        // The same sort as obvhs (rayon's pdqsort; its order of equal gains
+        // is part of the result). `area_diff` is never NaN (it starts at 0 and
+        // only takes values that compare greater), so the comparison is total.
+        self.reinsertions.par_sort_unstable_by(|a, b| {
+            b.area_diff
+                .partial_cmp(&a.area_diff)
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+
+        for reinsertion in &self.reinsertions {
+            // Sorted by decreasing gain: the rest gain nothing.
+            if reinsertion.area_diff <= 0.0 {
+                break;
+            }
+            let (from, to) = (reinsertion.from as usize, reinsertion.to as usize);
+            let conflicts = [
+                to,
+                from,
+                Bvh2Node::get_sibling_id(from),
+                bvh.parents[to] as usize,
+                bvh.parents[from] as usize,
+            ];
+            if conflicts.iter().any(|&i| self.touched[i]) {
+                continue;
+            }
+            for &i in &conflicts {
+                if !std::mem::replace(&mut self.touched[i], true) {
+                    self.touched_ids.push(i as u32);
+                }
+            }
+            reinsert_node(bvh, from, to);
+        }
+    }
+}
+
+/// A move: node `from` becomes the sibling of node `to`, decreasing the sum
+/// of the inner nodes' half areas by `area_diff`.
+#[derive(Default, Clone, Copy)]
+struct Reinsertion {
+    from: u32,
+    to: u32,
+    area_diff: f32,
+}
+
+/// A candidate node and its half area, laid out and keyed as obvhs' so that
+/// the radix sort orders them, ties included, the same way.
+#[derive(Clone, Copy, Debug)]
+struct Candidate {
+    node_id: u32,
+    cost: f32,
+}
+
+impl RadixKey for Candidate {
+    const LEVELS: usize = 4;
+
+    /// Decreasing cost: the key is `-cost`.
+    #[inline]
+    fn get_level(&self, level: usize) -> u8 {
+        (-self.cost).get_level(level)
+    }
+}
+
+/// The capacity of obvhs' search stack for `size = 2 · max_depth` entries:
+/// `fast_stack!((f32, u32), (96, 192), size, …)` takes an array of 96 or 192
+/// entries, the first that holds `size`, or else a `Vec` of `size`.
+fn stack_capacity(size: usize) -> Capacity {
+    match size {
+        s if s <= 96 => Capacity::Saturating(96),
+        s if s <= 192 => Capacity::Saturating(192),
+        s => Capacity::Growing(s),
+    }
+}
+
+/// How a full search stack behaves.
+#[derive(Clone, Copy)]
+enum Capacity {
+    /// obvhs' array stack: `push` stops advancing at the last slot and
+    /// overwrites it (`index = min(index + 1, N − 1)`). Never reached on a tree
+    /// of depth below `N − 1`; reproduced so the result is the same even then.
+    Saturating(usize),
+    /// obvhs' heap stack of this capacity panics when full; this one grows.
+    Growing(usize),
+}
+
+/// The depth-first search stack of [`find_reinsertion`]: (area decrease so
+/// far, node id), reused across searches.
+struct Stack {
+    data: Vec<(f32, u32)>,
+    len: usize,
+    /// For `Saturating(n)`: `n − 1`; for `Growing`: unbounded.
+    last: usize,
+}
+
+impl Stack {
+    fn new(capacity: Capacity) -> Self {
+        let (n, last) = match capacity {
+            Capacity::Saturating(n) => (n, n - 1),
+            Capacity::Growing(n) => (n, usize::MAX),
+        };
+        Stack {
+            data: vec![(0.0, 0); n],
+            len: 0,
+            last,
+        }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, v: (f32, u32)) {
+        if self.len == self.data.len() {
+            self.data.push(v);
+        } else {
+            self.data[self.len] = v;
+        }
+        self.len = (self.len + 1).min(self.last);
+    }
+
+    #[inline(always)]
+    fn pop(&mut self) -> Option<(f32, u32)> {
+        self.len = self.len.checked_sub(1)?;
+        Some(self.data[self.len])
+    }
+}
+
+/// The best move of node `node_id` (§3.1 of the paper, obvhs'
+/// `find_reinsertion`): a branch-and-bound walk over the tree that, for each
+/// ancestor `P_i` of the node, descends into the subtree of `P_i`'s other
+/// child. Removing the node `A` and its parent `P1` (replaced by `A`'s sibling
+/// `B`) and placing `A` beside `C` changes the summed half areas `SA` by
+///
+/// ```text
+///   SA(P1)                                   P1 is removed
+/// + Σ_{i≥2} SA(P_i) − SA(B ∪ sibling(P2) ∪ … ∪ sibling(P_{i−1}))
+/// + Σ_{Q on the path down to C} SA(Q) − SA(Q ∪ A)
+/// − SA(A ∪ C)                                the new parent of A and C
+/// ```
+///
+/// (the decrease; the root is unchanged). A subtree is pruned when the
+/// decrease so far, minus `SA(A)` (a lower bound of what any node below still
+/// costs), cannot beat the best found.
+fn find_reinsertion(
+    nodes: &[Bvh2Node],
+    parents: &[u32],
+    node_id: usize,
+    stack: &mut Stack,
+) -> Reinsertion {
+    let mut best = Reinsertion {
+        from: node_id as u32,
+        to: 0,
+        area_diff: 0.0,
+    };
+    let aabb = nodes[node_id].aabb();
+    let node_area = aabb.half_area();
+    let parent_id = parents[node_id] as usize;
+    let mut area_diff = nodes[parent_id].aabb().half_area();
+    let mut sibling_id = Bvh2Node::get_sibling_id(node_id);
+    let mut pivot_bbox = *nodes[sibling_id].aabb();
+    let mut pivot_id = parent_id;
+    stack.len = 0;
+    loop {
+        stack.push((area_diff, sibling_id as u32));
+        while let Some((top_area_diff, top_sibling_id)) = stack.pop() {
+            if top_area_diff - node_area <= best.area_diff {
+                continue;
+            }
+            let dst = &nodes[top_sibling_id as usize];
+            let merged_area = dst.aabb().union(aabb).half_area();
+            let reinsert_area = top_area_diff - merged_area;
+            if reinsert_area > best.area_diff {
+                best.to = top_sibling_id;
+                best.area_diff = reinsert_area;
+            }
+            if !dst.is_leaf() {
+                let child_area = reinsert_area + dst.aabb().half_area();
+                stack.push((child_area, dst.first_index));
+                stack.push((child_area, dst.first_index + 1));
+            }
+        }
+        if pivot_id != parent_id {
+            pivot_bbox = pivot_bbox.union(nodes[sibling_id].aabb());
+            area_diff += nodes[pivot_id].aabb().half_area() - pivot_bbox.half_area();
+        }
+        if pivot_id == 0 {
+            break;
+        }
+        sibling_id = Bvh2Node::get_sibling_id(pivot_id);
+        pivot_id = parents[pivot_id] as usize;
+    }
+    // Beside its own sibling or parent, the node would stay where it is.
+    if best.to == Bvh2Node::get_sibling_id32(best.from) || best.to == parents[best.from as usize] {
+        best = Reinsertion::default();
+    }
+    best
+}
+
+/// Applies the move `from` → beside `to` (obvhs' `reinsert_node`): `from`'s
+/// sibling takes its parent's slot, `to` moves into the sibling's slot, and
+/// `to`'s slot becomes the new parent of the pair (`from`, old `to`); then the
+/// boxes are refitted up from both changed places.
+fn reinsert_node(bvh: &mut Bvh2, from: usize, to: usize) {
+    let sibling_id = Bvh2Node::get_sibling_id(from);
+    let parent_id = bvh.parents[from] as usize;
+    let sibling_node = bvh.nodes[sibling_id];
+    let dst_node = bvh.nodes[to];
+
+    bvh.nodes[to].make_inner(Bvh2Node::get_left_sibling_id(from) as u32);
+    bvh.nodes[sibling_id] = dst_node;
+    bvh.nodes[parent_id] = sibling_node;
+
+    // The children (or primitives) of the two moved nodes learn where they went.
+    bvh.relink_node(&dst_node, sibling_id);
+    bvh.relink_node(&sibling_node, parent_id);
+
+    bvh.parents[sibling_id] = to as u32;
+    bvh.parents[from] = to as u32;
+    refit_from(bvh, to);
+    refit_from(bvh, parent_id);
+}
+
+/// Recomputes the boxes of `index` and its ancestors from their children,
+/// stopping at the second inner node whose box did not change (obvhs'
+/// `refit_from_fast` as built without debug assertions).
+fn refit_from(bvh: &mut Bvh2, mut index: usize) {
+    let mut same_count = 0;
+    loop {
+        let node = &bvh.nodes[index];
+        if !node.is_leaf() {
+            let first = node.first_index as usize;
+            let new_aabb = bvh.nodes[first].aabb().union(bvh.nodes[first + 1].aabb());
+            let node = &mut bvh.nodes[index];
+            if node.aabb() == &new_aabb {
+                same_count += 1;
+                if same_count == 2 {
+                    return;
+                }
+            }
+            node.set_aabb(new_aabb);
+        }
+        if index == 0 {
+            break;
+        }
+        index = bvh.parents[index] as usize;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use glam::Vec3A;
+    use obvhs::{bvh2::reinsertion::ReinsertionOptimizer, triangle::Triangle};
+
+    use super::*;
+    use crate::BuildPreset;
+    use crate::build::{Ploc, Reinsert, bvh2_with, params, ploc_only, tests::mesh};
+
+    /// Every field of a node, as bits (`Bvh2Node` has no `PartialEq`, and
+    /// `==` on floats would equate 0.0 with −0.0).
+    fn bits(n: &Bvh2Node) -> [u32; 10] {
+        let (a, b) = (n.aabb().min, n.aabb().max);
+        [
+            a.x.to_bits(),
+            a.y.to_bits(),
+            a.z.to_bits(),
+            b.x.to_bits(),
+            b.y.to_bits(),
+            b.z.to_bits(),
+            n.prim_count,
+            n.first_index,
+            n.meta1,
+            n.meta2,
+        ]
+    }
+
+    /// `ours` is `theirs`: every node's bits, the primitive indices, the
+    /// parent links and the bookkeeping fields.
+    fn same(ours: &Bvh2, theirs: &Bvh2, what: &str) {
+        assert_eq!(ours.nodes.len(), theirs.nodes.len(), "{what}: node count");
+        for (k, (a, b)) in ours.nodes.iter().zip(&theirs.nodes).enumerate() {
+            assert_eq!(bits(a), bits(b), "{what}: node {k}");
+        }
+        assert_eq!(ours.primitive_indices, theirs.primitive_indices, "{what}");
+        assert_eq!(ours.parents, theirs.parents, "{what}: parents");
+        assert_eq!(
+            ours.primitives_to_nodes, theirs.primitives_to_nodes,
+            "{what}"
+        );
+        assert_eq!(ours.max_depth, theirs.max_depth, "{what}");
+        assert_eq!(
+            ours.children_are_ordered_after_parents, theirs.children_are_ordered_after_parents,
+            "{what}"
+        );
+    }
+
+    /// The batch ratios of the presets (obvhs' 0.01 … 1.0; 0.1 and 0.4 are
+    /// Medium's and Slow's after the collapse) and 0.03.
+    const RATIOS: [f32; 8] = [0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.4, 1.0];
+
+    /// Our reinsertion of the PLOC tree of `tris` (Medium's; VerySlow's with
+    /// its spatial pre-splits) is obvhs' for every ratio, and so is the whole
+    /// `bvh2()` path (reinsertion, leaf collapse, reinsertion again) of the
+    /// presets that reinsert. Returns how many nodes the reinsertions changed.
+    fn matches_obvhs(tris: &[Triangle], ratios: &[f32], what: &str) -> usize {
+        let mut moved = 0;
+        for preset in [BuildPreset::Medium, BuildPreset::VerySlow] {
+            let tree = ploc_only(tris, &params(preset), Ploc::Ours);
+            for &ratio in ratios {
+                let (mut ours, mut theirs) = (tree.clone(), tree.clone());
+                optimize(&mut ours, ratio);
+                ReinsertionOptimizer::default().run(&mut theirs, ratio, None);
+                same(
+                    &ours,
+                    &theirs,
+                    &format!("{what}, {preset:?} tree, ratio {ratio}"),
+                );
+                moved += ours
+                    .nodes
+                    .iter()
+                    .zip(&tree.nodes)
+                    .filter(|(a, b)| bits(a) != bits(b))
+                    .count();
+            }
+        }
+        for preset in [
+            BuildPreset::VeryFast,
+            BuildPreset::Medium,
+            BuildPreset::Slow,
+        ] {
+            let ours = bvh2_with(tris, preset, Reinsert::Ours);
+            let theirs = bvh2_with(tris, preset, Reinsert::Obvhs);
+            same(&ours, &theirs, &format!("{what}, bvh2() of {preset:?}"));
+        }
+        moved
+    }
+
+    /// A generated mesh of 55 k triangles (a bumpy grid, many equal box areas
+    /// and so equal keys, plus random clutter): several parallel chunks.
+    #[test]
+    fn matches_obvhs_on_a_generated_mesh() {
+        let moved = matches_obvhs(&mesh(160, 4000), &RATIOS, "mesh(160, 4000)");
+        // The comparison saw the optimizer at work, not two untouched trees.
+        assert!(moved > 10_000, "only {moved} nodes changed");
+    }
+
+    /// 1, 2, 3 triangles, and 64 identical triangles (all boxes equal: every
+    /// key ties, every gain is equal).
+    #[test]
+    fn matches_obvhs_on_tiny_and_degenerate_meshes() {
+        let tri = mesh(0, 1)[0];
+        for (tris, what) in [
+            (mesh(0, 1), "1 triangle"),
+            (mesh(0, 2), "2 triangles"),
+            (mesh(1, 1), "3 triangles"),
+            (vec![tri; 64], "64 identical triangles"),
+            (mesh(4, 7), "39 triangles"),
+        ] {
+            matches_obvhs(&tris, &RATIOS, what);
+        }
+    }
+
+    /// The Stanford bunny (69 k triangles), if the assets exist.
+    #[test]
+    fn matches_obvhs_on_the_bunny() {
+        let dir = std::env::var_os("RENDER_ASSETS")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| {
+                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/assets")
+            });
+        let path = dir.join("gltf/stanford/bunny.glb");
+        if !path.is_file() {
+            eprintln!("skipping: {} not found (set RENDER_ASSETS)", path.display());
+            return;
+        }
+        let loaded = crate::load::load(&path, &crate::LoadOptions::default()).unwrap();
+        let p = &loaded.geometry.positions;
+        let tris: Vec<Triangle> = loaded
+            .geometry
+            .triangles
+            .iter()
+            .map(|r| {
+                let v = |i: usize| Vec3A::from(p[r.vertices[i] as usize]);
+                Triangle {
+                    v0: v(0),
+                    v1: v(1),
+                    v2: v(2),
+                }
+            })
+            .collect();
+        let moved = matches_obvhs(&tris, &[0.02, 0.05, 0.1, 0.2], "bunny");
+        assert!(moved > 10_000, "only {moved} nodes changed");
+    }
+
+    /// The array stack behaves as obvhs' `StackStack` (what `fast_stack!`
+    /// takes for our trees) also when full: its index stops at `N − 1`, so a
+    /// push beyond `N − 1` entries overwrites a slot that is never read.
+    #[test]
+    fn saturating_stack_is_obvhs_stack() {
+        use obvhs::faststack::{FastStack, StackStack};
+        let mut ours = Stack::new(Capacity::Saturating(4));
+        let mut theirs = StackStack::<(f32, u32), 4>::default();
+        // Pushes (true) and pops (false), past the capacity and back.
+        let ops = [
+            true, true, true, true, true, false, true, false, false, false, true,
+        ];
+        for (k, &push) in ops.iter().enumerate() {
+            if push {
+                ours.push((k as f32, k as u32));
+                theirs.push((k as f32, k as u32));
+            } else {
+                assert_eq!(ours.pop(), theirs.pop(), "op {k}");
+            }
+            assert_eq!(ours.len, theirs.len(), "op {k}");
+        }
+        while let Some(v) = theirs.pop() {
+            assert_eq!(ours.pop(), Some(v));
+        }
+        assert_eq!(ours.pop(), None);
+        let mut grows = Stack::new(Capacity::Growing(1));
+        for v in 1..=4 {
+            grows.push((v as f32, v));
+        }
+        assert_eq!((grows.len, grows.pop()), (4, Some((4.0, 4))));
+    }
+}
