@@ -454,6 +454,23 @@ mod tests {
         assert!(moved > 10_000, "only {moved} nodes changed");
     }
 
+    /// Where obvhs' radix sort is not stable: `rdst` sorts inputs of
+    /// ≤ 150 k keys by LSD passes (stable; a stable sort of the candidates then
+    /// gives the same tree, as on the meshes above) but 200–350 k by MSD
+    /// "ska sort", in place, which reorders equal keys. The medium preset's
+    /// first pass on 10⁶ triangles sorts 210 k candidates; here ratio 1 on
+    /// 108 k triangles sorts 216 k.
+    #[test]
+    fn matches_obvhs_where_its_radix_sort_is_unstable() {
+        let tris = mesh(230, 2000);
+        let tree = ploc_only(&tris, &params(BuildPreset::Medium), Ploc::Ours);
+        assert!(tree.nodes.len() > 200_001);
+        let (mut ours, mut theirs) = (tree.clone(), tree);
+        optimize(&mut ours, 1.0);
+        ReinsertionOptimizer::default().run(&mut theirs, 1.0, None);
+        same(&ours, &theirs, "mesh(230, 2000), ratio 1");
+    }
+
     /// 1, 2, 3 triangles, and 64 identical triangles (all boxes equal: every
     /// key ties, every gain is equal).
     #[test]
