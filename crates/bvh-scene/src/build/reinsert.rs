@@ -6,45 +6,47 @@
 //! each pass takes the largest nodes by half area among the first `2k` nodes of
 //! the array as candidates, finds for each in parallel the move (remove the
 //! node and its parent, reinsert it as the sibling of another node) that
-//! decreases the tree's summed half area the most (§3.1), then applies the
-//! moves in order of decreasing gain, skipping any that touches a node an
-//! earlier move of the pass touched (§3.2, conflicts). The passes shrink the
-//! batch by the ratios 1, 1/3, 1/5 … 1/31 of `ratio · nodes`, as obvhs does.
+//! decreases the tree's total half area the most, then applies the moves in
+//! order of decreasing gain, skipping any that touches a node an earlier move
+//! of the pass touched (§3.3, "conflicts"). The passes shrink the batch by the
+//! ratios 1, 1/3, 1/5 … 1/31 of `ratio · nodes`, as obvhs does.
 //!
 //! The output is obvhs' tree, node for node (the tests compare every node's
 //! bits, the primitive indices and the parent links): the same candidates in
 //! the same order (the same `rdst` radix sort of the same keys: its order of
 //! equal keys is its own, not a stable one, and decides the batch and, through
 //! the order of the moves, which of two equal-gain conflicting moves wins; a
-//! stable sort changes the tree, as does a stable sort of the moves), the same
-//! float operations in the same order, the same sort of the moves. What
-//! differs is the work around the algorithm:
-//! - the passes run on a 32-byte copy of the nodes ([`Tree`]: box, count and
-//!   index, without obvhs' two `meta` words) with each pair of siblings in one
-//!   64-byte cache line, instead of 48-byte nodes whose pairs straddle two or
-//!   three lines: the searches are tree walks, mostly waiting on memory. The
-//!   copy and the parent links are made in one parallel pass (obvhs reads the
-//!   nodes once more for the parents), and written back in one;
+//! stable sort of either changes the tree, tested), the same float operations
+//! in the same order, the same sort of the moves. What differs is the work
+//! around the algorithm:
 //! - obvhs' search stack (`fast_stack!`, 2 · `max_depth` entries: 192 for our
-//!   trees) is a fresh array zero-filled for each of the ≈ 2.4 · ratio · nodes
-//!   searches; here each rayon worker reuses one (`for_each_init`), with the
-//!   same bounded-stack behaviour (see [`Stack`]);
+//!   trees) is a fresh array zero-filled (1.5 KB) for each of the
+//!   ≈ 2.4 · ratio · nodes searches; here each rayon worker reuses one
+//!   (`for_each_init`), with the same bounded-stack behaviour (see [`Stack`]);
 //! - obvhs clears the whole `touched` array (one flag per node) before each of
 //!   the 16 passes; here only the flags the last pass set are cleared;
 //! - the candidates' half areas are computed in parallel.
+//!
+//! Measured (sphere-1m, 2 threads, load ~5): parent links 15 ms (obvhs'
+//! parallel `init_parents`), candidates 9 ms (most of it `rdst`), searches
+//! 63–72 ms, sort of the moves 1 ms, applying them 2 ms (serial). Tried and
+//! dropped: running the passes on a 32-byte copy of the nodes with each pair
+//! of siblings in one cache line (the search is a tree walk). Copying the
+//! nodes in and out cost 70 + 30 ms at load 5 (fresh pages), more than the
+//! searches gained. On the way: with the primitive count and first index as
+//! raw bits in the boxes' w lanes (as `ploc.rs`' clusters), the searches ran
+//! 3.4× slower — the compiler computes the diagonals and half areas in all
+//! four SIMD lanes, the small integers are denormal floats, and each
+//! operation on them takes a microcode assist (`perf`: two thirds of the
+//! samples on one `mulps` and one `addps`; zeroing the lanes first does not
+//! help, the compiler drops it as dead). Flipping bit 30 of the stored words
+//! (normal floats) removed it.
 
-use std::sync::atomic::{AtomicU32, Ordering};
-
-use bytemuck::{Zeroable, zeroed_vec};
-use glam::{Vec3A, Vec4};
-use obvhs::{
-    aabb::Aabb,
-    bvh2::{Bvh2, node::Bvh2Node},
-};
+use obvhs::bvh2::{Bvh2, node::Bvh2Node};
 use rayon::{
     iter::{
-        IndexedParallelIterator, IntoParallelIterator, IntoParallelRefIterator,
-        IntoParallelRefMutIterator, ParallelIterator,
+        IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator,
+        ParallelIterator,
     },
     slice::ParallelSliceMut,
 };
@@ -57,173 +59,22 @@ pub(crate) fn optimize(bvh: &mut Bvh2, batch_size_ratio: f32) {
     if bvh.nodes.is_empty() || bvh.nodes[0].is_leaf() || batch_size_ratio <= 0.0 {
         return;
     }
-    let len = bvh.nodes.len();
-    let (mut tree, computed_parents) = Tree::new(&bvh.nodes, bvh.parents.is_empty());
-    if let Some(parents) = computed_parents {
-        bvh.parents = parents;
-    }
+    bvh.init_parents_if_uninit();
     let mut state = Passes {
         candidates: Vec::new(),
         reinsertions: Vec::new(),
-        touched: vec![false; len],
+        touched: vec![false; bvh.nodes.len()],
         touched_ids: Vec::new(),
-        stack_capacity: stack_capacity(bvh.max_depth * 2),
     };
     bvh.children_are_ordered_after_parents = false;
     // obvhs' default ratio sequence: 1/1, 1/3, … 1/31 of the first batch,
     // "focusing more reinsertion time at the top of the bvh".
     for n in (1..32).step_by(2) {
         let ratio = 1.0 / n as f32;
-        let batch_size = (((len as f32 * batch_size_ratio) * ratio) as usize).max(1);
-        let node_count = len.min(batch_size + 1);
-        state.find_candidates(&tree, node_count);
-        state.optimize_candidates(&mut tree, bvh, node_count - 1);
-    }
-    tree.write_back(&mut bvh.nodes);
-}
-
-/// A node in 32 bytes: its box in the x, y, z lanes, its primitive count and
-/// first index as the bits of the w lanes (as `ploc.rs`' clusters).
-#[derive(Clone, Copy, Default, Zeroable)]
-#[repr(C)]
-struct Node {
-    min: Vec4,
-    max: Vec4,
-}
-
-impl Node {
-    #[inline(always)]
-    fn new(aabb: &Aabb, prim_count: u32, first_index: u32) -> Self {
-        Node {
-            min: aabb.min.extend(f32::from_bits(prim_count)),
-            max: aabb.max.extend(f32::from_bits(first_index)),
-        }
-    }
-
-    #[inline(always)]
-    fn aabb(&self) -> Aabb {
-        Aabb::new(Vec3A::from_vec4(self.min), Vec3A::from_vec4(self.max))
-    }
-
-    #[inline(always)]
-    fn prim_count(&self) -> u32 {
-        self.min.w.to_bits()
-    }
-
-    #[inline(always)]
-    fn first_index(&self) -> u32 {
-        self.max.w.to_bits()
-    }
-
-    #[inline(always)]
-    fn is_leaf(&self) -> bool {
-        self.prim_count() != 0
-    }
-
-    #[inline(always)]
-    fn set_aabb(&mut self, aabb: &Aabb) {
-        *self = Node::new(aabb, self.prim_count(), self.first_index());
-    }
-
-    /// obvhs' `Bvh2Node::make_inner`: the box stays.
-    #[inline(always)]
-    fn make_inner(&mut self, first_index: u32) {
-        *self = Node::new(&self.aabb(), 0, first_index);
-    }
-
-    /// The `Bvh2Node`, its box rebuilt lane by lane (no payload bits in its
-    /// w lanes).
-    #[inline(always)]
-    fn bvh2_node(&self, meta: [u32; 2]) -> Bvh2Node {
-        let (a, b) = (self.min, self.max);
-        let aabb = Aabb::new(Vec3A::new(a.x, a.y, a.z), Vec3A::new(b.x, b.y, b.z));
-        let mut node = Bvh2Node::new(aabb, self.prim_count(), self.first_index());
-        [node.meta1, node.meta2] = meta;
-        node
-    }
-}
-
-/// Two sibling nodes, one cache line.
-#[derive(Clone, Copy, Default, Zeroable)]
-#[repr(C, align(64))]
-struct Pair([Node; 2]);
-
-/// The nodes during the passes: node `i` in slot `i + 1`, so that siblings
-/// (`2k + 1`, `2k + 2`: obvhs' left children are the odd ids) share a [`Pair`],
-/// and obvhs' `meta` words beside them if any node has them (ours never do).
-struct Tree {
-    pairs: Vec<Pair>,
-    meta: Option<Vec<[u32; 2]>>,
-}
-
-impl Tree {
-    /// The copy of `nodes`, and their parent links if `parents` (one pass).
-    fn new(nodes: &[Bvh2Node], parents: bool) -> (Self, Option<Vec<u32>>) {
-        let len = nodes.len();
-        let mut pairs: Vec<Pair> = zeroed_vec((len + 1).div_ceil(2));
-        let links: Vec<AtomicU32> = if parents {
-            (0..len)
-                .into_par_iter()
-                .map(|_| AtomicU32::new(0))
-                .collect()
-        } else {
-            Vec::new()
-        };
-        let node = |slot: usize| {
-            let n = &nodes[slot - 1];
-            if !links.is_empty() && !n.is_leaf() {
-                // obvhs' `compute_parents` (relaxed stores; each link has
-                // one writer, its parent).
-                let first = n.first_index as usize;
-                links[first].store(slot as u32 - 1, Ordering::Relaxed);
-                links[first + 1].store(slot as u32 - 1, Ordering::Relaxed);
-            }
-            (
-                Node::new(n.aabb(), n.prim_count, n.first_index),
-                n.meta1 | n.meta2 != 0,
-            )
-        };
-        let has_meta = pairs
-            .par_iter_mut()
-            .enumerate()
-            .map(|(k, pair)| {
-                let mut meta = false;
-                for lane in 0..2 {
-                    let slot = 2 * k + lane;
-                    if (1..=len).contains(&slot) {
-                        let (n, m) = node(slot);
-                        pair.0[lane] = n;
-                        meta |= m;
-                    }
-                }
-                meta
-            })
-            .reduce(|| false, |a, b| a || b);
-        let meta = has_meta.then(|| nodes.par_iter().map(|n| [n.meta1, n.meta2]).collect());
-        let parents = parents.then(|| links.into_par_iter().map(AtomicU32::into_inner).collect());
-        (Tree { pairs, meta }, parents)
-    }
-
-    #[inline(always)]
-    fn get(&self, i: usize) -> &Node {
-        &self.pairs[(i + 1) >> 1].0[(i + 1) & 1]
-    }
-
-    #[inline(always)]
-    fn get_mut(&mut self, i: usize) -> &mut Node {
-        &mut self.pairs[(i + 1) >> 1].0[(i + 1) & 1]
-    }
-
-    #[inline(always)]
-    fn meta(&self, i: usize) -> [u32; 2] {
-        self.meta.as_ref().map_or([0, 0], |m| m[i])
-    }
-
-    fn write_back(&self, nodes: &mut [Bvh2Node]) {
-        nodes
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, n)| *n = self.get(i).bvh2_node(self.meta(i)));
+        let batch_size = (((bvh.nodes.len() as f32 * batch_size_ratio) * ratio) as usize).max(1);
+        let node_count = bvh.nodes.len().min(batch_size + 1);
+        state.find_candidates(bvh, node_count);
+        state.optimize_candidates(bvh, node_count - 1);
     }
 }
 
@@ -235,20 +86,20 @@ struct Passes {
     touched: Vec<bool>,
     /// The nodes whose `touched` flag is set.
     touched_ids: Vec<u32>,
-    stack_capacity: Capacity,
 }
 
 impl Passes {
     /// The `node_count · 2 − 1` nodes after the root, largest half area first
     /// (obvhs: "takes the first node_count*2 nodes in the bvh and sorts them by
     /// their half area", instead of the paper's selection over all nodes).
-    fn find_candidates(&mut self, tree: &Tree, node_count: usize) {
-        let end = (tree.pairs.len() * 2 - 1).min(node_count * 2);
-        (1..end)
-            .into_par_iter()
-            .map(|i| Candidate {
-                node_id: i as u32,
-                cost: tree.get(i).aabb().half_area(),
+    fn find_candidates(&mut self, bvh: &Bvh2, node_count: usize) {
+        let end = bvh.nodes.len().min(node_count * 2);
+        bvh.nodes[1..end]
+            .par_iter()
+            .enumerate()
+            .map(|(i, node)| Candidate {
+                node_id: i as u32 + 1,
+                cost: node.aabb().half_area(),
             })
             .collect_into_vec(&mut self.candidates);
         self.candidates.radix_sort_unstable();
@@ -256,16 +107,16 @@ impl Passes {
 
     /// Finds the best move of each of the first `count` candidates (in
     /// parallel) and applies them, best first, skipping conflicts.
-    fn optimize_candidates(&mut self, tree: &mut Tree, bvh: &mut Bvh2, count: usize) {
+    fn optimize_candidates(&mut self, bvh: &mut Bvh2, count: usize) {
         for &id in &self.touched_ids {
             self.touched[id as usize] = false;
         }
         self.touched_ids.clear();
 
-        let capacity = self.stack_capacity;
+        let capacity = stack_capacity(bvh.max_depth * 2);
         let candidates = &self.candidates[..count];
         self.reinsertions.resize(count, Reinsertion::default());
-        let (nodes, parents) = (&*tree, &bvh.parents[..]);
+        let (nodes, parents) = (&bvh.nodes[..], &bvh.parents[..]);
         self.reinsertions
             .par_iter_mut()
             .zip(candidates.par_iter())
@@ -306,7 +157,7 @@ impl Passes {
                     self.touched_ids.push(i as u32);
                 }
             }
-            reinsert_node(tree, bvh, from, to);
+            reinsert_node(bvh, from, to);
         }
     }
 }
@@ -416,7 +267,7 @@ impl Stack {
 /// decrease so far, minus `SA(A)` (a lower bound of what any node below still
 /// costs), cannot beat the best found.
 fn find_reinsertion(
-    nodes: &Tree,
+    nodes: &[Bvh2Node],
     parents: &[u32],
     node_id: usize,
     stack: &mut Stack,
@@ -426,12 +277,12 @@ fn find_reinsertion(
         to: 0,
         area_diff: 0.0,
     };
-    let aabb = nodes.get(node_id).aabb();
+    let aabb = nodes[node_id].aabb();
     let node_area = aabb.half_area();
     let parent_id = parents[node_id] as usize;
-    let mut area_diff = nodes.get(parent_id).aabb().half_area();
+    let mut area_diff = nodes[parent_id].aabb().half_area();
     let mut sibling_id = Bvh2Node::get_sibling_id(node_id);
-    let mut pivot_bbox = nodes.get(sibling_id).aabb();
+    let mut pivot_bbox = *nodes[sibling_id].aabb();
     let mut pivot_id = parent_id;
     stack.len = 0;
     loop {
@@ -440,24 +291,22 @@ fn find_reinsertion(
             if top_area_diff - node_area <= best.area_diff {
                 continue;
             }
-            let dst = nodes.get(top_sibling_id as usize);
-            let dst_aabb = dst.aabb();
-            let merged_area = dst_aabb.union(&aabb).half_area();
+            let dst = &nodes[top_sibling_id as usize];
+            let merged_area = dst.aabb().union(aabb).half_area();
             let reinsert_area = top_area_diff - merged_area;
             if reinsert_area > best.area_diff {
                 best.to = top_sibling_id;
                 best.area_diff = reinsert_area;
             }
             if !dst.is_leaf() {
-                let child_area = reinsert_area + dst_aabb.half_area();
-                let first = dst.first_index();
-                stack.push((child_area, first));
-                stack.push((child_area, first + 1));
+                let child_area = reinsert_area + dst.aabb().half_area();
+                stack.push((child_area, dst.first_index));
+                stack.push((child_area, dst.first_index + 1));
             }
         }
         if pivot_id != parent_id {
-            pivot_bbox = pivot_bbox.union(&nodes.get(sibling_id).aabb());
-            area_diff += nodes.get(pivot_id).aabb().half_area() - pivot_bbox.half_area();
+            pivot_bbox = pivot_bbox.union(nodes[sibling_id].aabb());
+            area_diff += nodes[pivot_id].aabb().half_area() - pivot_bbox.half_area();
         }
         if pivot_id == 0 {
             break;
@@ -476,69 +325,49 @@ fn find_reinsertion(
 /// sibling takes its parent's slot, `to` moves into the sibling's slot, and
 /// `to`'s slot becomes the new parent of the pair (`from`, old `to`); then the
 /// boxes are refitted up from both changed places.
-fn reinsert_node(tree: &mut Tree, bvh: &mut Bvh2, from: usize, to: usize) {
+fn reinsert_node(bvh: &mut Bvh2, from: usize, to: usize) {
     let sibling_id = Bvh2Node::get_sibling_id(from);
     let parent_id = bvh.parents[from] as usize;
-    let sibling_node = *tree.get(sibling_id);
-    let dst_node = *tree.get(to);
+    let sibling_node = bvh.nodes[sibling_id];
+    let dst_node = bvh.nodes[to];
 
-    tree.get_mut(to)
-        .make_inner(Bvh2Node::get_left_sibling_id(from) as u32);
-    *tree.get_mut(sibling_id) = dst_node;
-    *tree.get_mut(parent_id) = sibling_node;
-    if let Some(meta) = &mut tree.meta {
-        // The meta words move with their nodes; `to` keeps its own.
-        (meta[sibling_id], meta[parent_id]) = (meta[to], meta[sibling_id]);
-    }
+    bvh.nodes[to].make_inner(Bvh2Node::get_left_sibling_id(from) as u32);
+    bvh.nodes[sibling_id] = dst_node;
+    bvh.nodes[parent_id] = sibling_node;
 
     // The children (or primitives) of the two moved nodes learn where they went.
-    relink(bvh, &dst_node, sibling_id);
-    relink(bvh, &sibling_node, parent_id);
+    bvh.relink_node(&dst_node, sibling_id);
+    bvh.relink_node(&sibling_node, parent_id);
 
     bvh.parents[sibling_id] = to as u32;
     bvh.parents[from] = to as u32;
-    refit_from(tree, &bvh.parents, to);
-    refit_from(tree, &bvh.parents, parent_id);
-}
-
-/// obvhs' `Bvh2::relink_node`: `node` is now at `node_id`; its children's
-/// parent links (or its primitives' node links, if the BVH keeps them) say so.
-fn relink(bvh: &mut Bvh2, node: &Node, node_id: usize) {
-    let first = node.first_index() as usize;
-    if node.is_leaf() {
-        if !bvh.primitives_to_nodes.is_empty() {
-            for p in first..first + node.prim_count() as usize {
-                bvh.primitives_to_nodes[bvh.primitive_indices[p] as usize] = node_id as u32;
-            }
-        }
-    } else {
-        bvh.parents[first] = node_id as u32;
-        bvh.parents[first + 1] = node_id as u32;
-    }
+    refit_from(bvh, to);
+    refit_from(bvh, parent_id);
 }
 
 /// Recomputes the boxes of `index` and its ancestors from their children,
 /// stopping at the second inner node whose box did not change (obvhs'
 /// `refit_from_fast` as built without debug assertions).
-fn refit_from(tree: &mut Tree, parents: &[u32], mut index: usize) {
+fn refit_from(bvh: &mut Bvh2, mut index: usize) {
     let mut same_count = 0;
     loop {
-        let node = *tree.get(index);
+        let node = &bvh.nodes[index];
         if !node.is_leaf() {
-            let first = node.first_index() as usize;
-            let new_aabb = tree.get(first).aabb().union(&tree.get(first + 1).aabb());
-            if node.aabb() == new_aabb {
+            let first = node.first_index as usize;
+            let new_aabb = bvh.nodes[first].aabb().union(bvh.nodes[first + 1].aabb());
+            let node = &mut bvh.nodes[index];
+            if node.aabb() == &new_aabb {
                 same_count += 1;
                 if same_count == 2 {
                     return;
                 }
             }
-            tree.get_mut(index).set_aabb(&new_aabb);
+            node.set_aabb(new_aabb);
         }
         if index == 0 {
             break;
         }
-        index = parents[index] as usize;
+        index = bvh.parents[index] as usize;
     }
 }
 
