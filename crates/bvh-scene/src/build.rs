@@ -1,6 +1,7 @@
 //! BVH construction: PLOC (our [`ploc`], every pass parallel, the same tree as
 //! obvhs' `PlocBuilder`; obvhs' own builder for the presets with spatial
-//! pre-splits or 128-bit Morton codes) and obvhs' reinsertion optimizer, then
+//! pre-splits or 128-bit Morton codes) and reinsertion ([`reinsert`]: obvhs'
+//! optimizer, the same tree, with less work around the searches), then
 //! the CWBVH or collapsed BVH2 layout. The builders are the ones of obvhs'
 //! `build_cwbvh_from_tris` / `build_bvh2_from_tris`, minus their debug-build
 //! validation passes (which cost more than the build itself on 10⁶ triangles),
@@ -140,6 +141,41 @@
 //! turned off); the committed binary builds in 0.25–0.26 s against 0.26–0.29 s
 //! before (warm, best of 8–10), while
 //! Embree took 0.15–0.17 s in the same minutes (`tools/peers/build_vs_embree.py`).
+//!
+//! 2026-12-15, reinsertion ported ([`reinsert`]: obvhs' optimizer, the same
+//! tree node for node, tested against it on the bunny, a 55 k-triangle mesh,
+//! a 108 k one where `rdst`'s sort is unstable, and 1–64 triangles, at every
+//! ratio the presets use). obvhs' order of equal keys matters: a stable sort
+//! of the candidates or of the moves changes the tree, so both sorts are
+//! obvhs' own (`rdst`, rayon's pdqsort); the gains are the reused search
+//! stacks, the `touched` flags cleared one by one and the parallel candidate
+//! costs. Phases on the sphere (ms, 2 threads, same binary alternating with
+//! obvhs' optimizer, 10 rounds each, best / median):
+//!
+//! | reinsertion | load 2.3 | load 4.0 |
+//! |---|---|---|
+//! | obvhs | 67 / 72 | 108 / 119 |
+//! | ours | 59 / 64 | 93 / 103 |
+//!
+//! (ours at load 2.3: parent links 11, candidates 11 — mostly `rdst` —,
+//! searches 44, sort of the moves 1, applying them 3.) `render info` on the
+//! sphere, old and new binaries alternating, 10 rounds at load 2.5: build
+//! best 0.273 → 0.267 s, median 0.287 → 0.280 s. Callgrind, bunny, 1 thread,
+//! the whole `render info`: 200.8 M → 199.8 M instructions; the reinsertion
+//! itself 40.9 M (obvhs) against 41.3 M: the time saved is memory traffic
+//! (a 1.5 KB stack zero-filled per search, 16 × 2 MB of flags cleared), not
+//! instructions. `render rays` hit files byte-identical (bunny and sphere,
+//! primary and random), node counts unchanged (69,143 and 4,614). Tried and
+//! dropped: the passes on a 32-byte copy of the nodes (`reinsert.rs` says
+//! why). Batch ratio of Medium (not changed; CWBVH SAH as in the table
+//! below; sphere build s and random Mrays/s, 1 thread, best / median of 5
+//! alternating at load 2.9–3.5):
+//!
+//! | ratio | sphere N + 0.3 T | bunny N + 0.3 T | sphere build s | sphere random Mrays/s |
+//! |---|---|---|---|---|
+//! | 0.05 | 15.713 | 9.865 | 0.269 / 0.291 | 2.08 / 1.93 |
+//! | 0.03 | 15.771 (+0.37 %) | 9.866 (+0.02 %) | 0.246 / 0.257 | 2.13 / 1.92 |
+//! | 0.02 | 15.788 (+0.47 %) | 9.937 (+0.73 %) | 0.239 / 0.256 | 2.12 / 1.88 |
 //!
 //! # Presets: build time against tree quality
 //!
