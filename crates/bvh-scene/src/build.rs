@@ -1,6 +1,7 @@
 //! BVH construction: PLOC (our [`ploc`], every pass parallel, the same tree as
 //! obvhs' `PlocBuilder`; obvhs' own builder for the presets with spatial
-//! pre-splits or 128-bit Morton codes) and obvhs' reinsertion optimizer, then
+//! pre-splits or 128-bit Morton codes) and reinsertion ([`reinsert`]: obvhs'
+//! optimizer, the same tree, with less work around the searches), then
 //! the CWBVH or collapsed BVH2 layout. The builders are the ones of obvhs'
 //! `build_cwbvh_from_tris` / `build_bvh2_from_tris`, minus their debug-build
 //! validation passes (which cost more than the build itself on 10⁶ triangles),
@@ -141,6 +142,41 @@
 //! before (warm, best of 8–10), while
 //! Embree took 0.15–0.17 s in the same minutes (`tools/peers/build_vs_embree.py`).
 //!
+//! 2026-12-15, reinsertion ported ([`reinsert`]: obvhs' optimizer, the same
+//! tree node for node, tested against it on the bunny, a 55 k-triangle mesh,
+//! a 108 k one where `rdst`'s sort is unstable, and 1–64 triangles, at every
+//! ratio the presets use). obvhs' order of equal keys matters: a stable sort
+//! of the candidates or of the moves changes the tree, so both sorts are
+//! obvhs' own (`rdst`, rayon's pdqsort); the gains are the reused search
+//! stacks, the `touched` flags cleared one by one and the parallel candidate
+//! costs. Phases on the sphere (ms, 2 threads, same binary alternating with
+//! obvhs' optimizer, 10 rounds each, best / median):
+//!
+//! | reinsertion | load 2.3 | load 4.0 |
+//! |---|---|---|
+//! | obvhs | 67 / 72 | 108 / 119 |
+//! | ours | 59 / 64 | 93 / 103 |
+//!
+//! (ours at load 2.3: parent links 11, candidates 11 — mostly `rdst` —,
+//! searches 44, sort of the moves 1, applying them 3.) `render info` on the
+//! sphere, old and new binaries alternating, 10 rounds at load 2.5: build
+//! best 0.273 → 0.267 s, median 0.287 → 0.280 s. Callgrind, bunny, 1 thread,
+//! the whole `render info`: 200.8 M → 199.8 M instructions; the reinsertion
+//! itself 40.9 M (obvhs) against 41.3 M: the time saved is memory traffic
+//! (a 1.5 KB stack zero-filled per search, 16 × 2 MB of flags cleared), not
+//! instructions. `render rays` hit files byte-identical (bunny and sphere,
+//! primary and random), node counts unchanged (69,143 and 4,614). Tried and
+//! dropped: the passes on a 32-byte copy of the nodes (`reinsert.rs` says
+//! why). Batch ratio of Medium (not changed; CWBVH SAH as in the table
+//! below; sphere build s and random Mrays/s, 1 thread, best / median of 5
+//! alternating at load 2.9–3.5):
+//!
+//! | ratio | sphere N + 0.3 T | bunny N + 0.3 T | sphere build s | sphere random Mrays/s |
+//! |---|---|---|---|---|
+//! | 0.05 | 15.713 | 9.865 | 0.269 / 0.291 | 2.08 / 1.93 |
+//! | 0.03 | 15.771 (+0.37 %) | 9.866 (+0.02 %) | 0.246 / 0.257 | 2.13 / 1.92 |
+//! | 0.02 | 15.788 (+0.47 %) | 9.937 (+0.73 %) | 0.239 / 0.256 | 2.12 / 1.88 |
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
@@ -193,7 +229,7 @@
 use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
-    bvh2::{Bvh2, leaf_collapser::collapse, reinsertion::ReinsertionOptimizer},
+    bvh2::{Bvh2, leaf_collapser::collapse},
     ploc::{PlocBuilder, PlocSearchDistance, SortPrecision},
     splits::split_aabbs_preset,
     triangle::Triangle,
@@ -203,6 +239,7 @@ use rayon::iter::{IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelI
 use crate::BuildPreset;
 
 mod ploc;
+mod reinsert;
 
 pub(crate) use convert::{Child, Wide};
 
@@ -263,12 +300,40 @@ enum Ploc {
     Obvhs,
 }
 
+/// Which reinsertion optimizer improves the PLOC tree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Reinsert {
+    /// [`reinsert::optimize`]: no per-search allocation, fewer serial passes.
+    Ours,
+    /// obvhs' `ReinsertionOptimizer`: the same tree (tests compare them).
+    #[cfg(test)]
+    Obvhs,
+}
+
+/// Reinsertion of `bvh` at batch ratio `ratio` with obvhs' ratio sequence.
+fn reinsert_with(bvh: &mut Bvh2, ratio: f32, which: Reinsert) {
+    match which {
+        Reinsert::Ours => reinsert::optimize(bvh, ratio),
+        #[cfg(test)]
+        Reinsert::Obvhs => {
+            obvhs::bvh2::reinsertion::ReinsertionOptimizer::default().run(bvh, ratio, None)
+        }
+    }
+}
+
 /// PLOC + reinsertion: the binary tree both layouts start from.
 fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
     ploc_bvh2_with(triangles, config, Ploc::Ours)
 }
 
 fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bvh2 {
+    let mut bvh2 = ploc_only(triangles, config, which);
+    reinsert_with(&mut bvh2, config.reinsertion_batch_ratio, Reinsert::Ours);
+    bvh2
+}
+
+/// The PLOC tree (with pre-splits if `config` asks), before reinsertion.
+fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bvh2 {
     let mut aabbs: Vec<Aabb> = triangles.par_iter().map(Triangle::aabb).collect();
     let pad = box_padding(&aabbs);
     let mut bvh2 = if config.pre_split {
@@ -314,8 +379,6 @@ fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) 
         }
     };
     bvh2.uses_spatial_splits = config.pre_split;
-    let mut reinsertion = ReinsertionOptimizer::default();
-    reinsertion.run(&mut bvh2, config.reinsertion_batch_ratio, None);
     bvh2
 }
 
@@ -345,18 +408,22 @@ pub(crate) fn wide(triangles: &[Triangle], preset: BuildPreset) -> Wide {
 
 /// The binary BVH of `triangles` with leaves collapsed by SAH.
 pub(crate) fn bvh2(triangles: &[Triangle], preset: BuildPreset) -> Bvh2 {
+    bvh2_with(triangles, preset, Reinsert::Ours)
+}
+
+fn bvh2_with(triangles: &[Triangle], preset: BuildPreset, which: Reinsert) -> Bvh2 {
     let config = params(preset);
-    let mut bvh2 = ploc_bvh2(triangles, &config);
-    let mut reinsertion = ReinsertionOptimizer::default();
+    let mut bvh2 = ploc_only(triangles, &config, Ploc::Ours);
+    reinsert_with(&mut bvh2, config.reinsertion_batch_ratio, which);
     collapse(
         &mut bvh2,
         config.max_prims_per_leaf.clamp(1, 255),
         config.collapse_traversal_cost,
     );
-    reinsertion.run(
+    reinsert_with(
         &mut bvh2,
         config.reinsertion_batch_ratio * config.post_collapse_reinsertion_batch_ratio_multiplier,
-        None,
+        which,
     );
     bvh2.nodes.shrink_to_fit();
     bvh2
