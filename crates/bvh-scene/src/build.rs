@@ -439,6 +439,38 @@ mod tests {
     use super::convert::cwbvh::{self, Converted, Emission, PRIM_COST};
     use super::*;
 
+    /// The Stanford bunny's triangles, or `None` (with the reason printed)
+    /// when the assets are absent (`$RENDER_ASSETS`, else `../shared/assets`).
+    pub(super) fn bunny() -> Option<Vec<Triangle>> {
+        let dir = std::env::var_os("RENDER_ASSETS")
+            .map(std::path::PathBuf::from)
+            .unwrap_or_else(|| {
+                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/assets")
+            });
+        let path = dir.join("gltf/stanford/bunny.glb");
+        if !path.is_file() {
+            eprintln!("skipping: {} not found (set RENDER_ASSETS)", path.display());
+            return None;
+        }
+        let loaded = crate::load::load(&path, &crate::LoadOptions::default()).unwrap();
+        let p = &loaded.geometry.positions;
+        Some(
+            loaded
+                .geometry
+                .triangles
+                .iter()
+                .map(|r| {
+                    let v = |i: usize| Vec3A::from(p[r.vertices[i] as usize]);
+                    Triangle {
+                        v0: v(0),
+                        v1: v(1),
+                        v2: v(2),
+                    }
+                })
+                .collect(),
+        )
+    }
+
     /// A bumpy grid of 2·n² triangles plus `soup` random ones (fixed LCG seed):
     /// coherent surface and overlapping clutter.
     pub(super) fn mesh(n: usize, soup: usize) -> Vec<Triangle> {
@@ -596,7 +628,9 @@ mod tests {
         assert_eq!(wide.nodes.len(), c.cwbvh.nodes.len(), "{what}: nodes");
         let (mut singles, mut packets) = (0, 0);
         let mut depth = vec![0; wide.nodes.len()];
-        depth.first_mut().map(|d| *d = 1);
+        if let Some(d) = depth.first_mut() {
+            *d = 1;
+        }
         for (j, (n, children)) in c.cwbvh.nodes.iter().zip(&c.children).enumerate() {
             for k in 0..8 {
                 let (lo, hi, child) = wide.nodes[j].child(k);
@@ -699,7 +733,6 @@ mod tests {
 
 #[cfg(test)]
 mod ploc_tests {
-    use std::path::PathBuf;
 
     use glam::Vec3A;
 
@@ -803,31 +836,9 @@ mod ploc_tests {
     /// The same on the Stanford bunny (69 k triangles), if the assets exist.
     #[test]
     fn bunny_same_tree_as_obvhs_ploc() {
-        let dir = std::env::var_os("RENDER_ASSETS")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| {
-                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/assets")
-            });
-        let path = dir.join("gltf/stanford/bunny.glb");
-        if !path.is_file() {
-            eprintln!("skipping: {} not found (set RENDER_ASSETS)", path.display());
+        let Some(tris) = super::tests::bunny() else {
             return;
-        }
-        let loaded = crate::load::load(&path, &crate::LoadOptions::default()).unwrap();
-        let p = &loaded.geometry.positions;
-        let tris: Vec<Triangle> = loaded
-            .geometry
-            .triangles
-            .iter()
-            .map(|r| {
-                let v = |i: usize| Vec3A::from(p[r.vertices[i] as usize]);
-                Triangle {
-                    v0: v(0),
-                    v1: v(1),
-                    v2: v(2),
-                }
-            })
-            .collect();
+        };
         let ours = wide_with(&tris, BuildPreset::Medium, Ploc::Ours);
         let theirs = wide_with(&tris, BuildPreset::Medium, Ploc::Obvhs);
         same(&ours, &theirs, "bunny");

@@ -373,9 +373,6 @@ fn refit_from(bvh: &mut Bvh2, mut index: usize) {
 
 #[cfg(test)]
 mod tests {
-    use std::path::PathBuf;
-
-    use glam::Vec3A;
     use obvhs::{bvh2::reinsertion::ReinsertionOptimizer, triangle::Triangle};
 
     use super::*;
@@ -506,31 +503,9 @@ mod tests {
     /// The Stanford bunny (69 k triangles), if the assets exist.
     #[test]
     fn matches_obvhs_on_the_bunny() {
-        let dir = std::env::var_os("RENDER_ASSETS")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| {
-                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/assets")
-            });
-        let path = dir.join("gltf/stanford/bunny.glb");
-        if !path.is_file() {
-            eprintln!("skipping: {} not found (set RENDER_ASSETS)", path.display());
+        let Some(tris) = crate::build::tests::bunny() else {
             return;
-        }
-        let loaded = crate::load::load(&path, &crate::LoadOptions::default()).unwrap();
-        let p = &loaded.geometry.positions;
-        let tris: Vec<Triangle> = loaded
-            .geometry
-            .triangles
-            .iter()
-            .map(|r| {
-                let v = |i: usize| Vec3A::from(p[r.vertices[i] as usize]);
-                Triangle {
-                    v0: v(0),
-                    v1: v(1),
-                    v2: v(2),
-                }
-            })
-            .collect();
+        };
         let moved = matches_obvhs(&tris, &[0.02, 0.05, 0.1, 0.2], "bunny");
         assert!(moved > 10_000, "only {moved} nodes changed");
     }

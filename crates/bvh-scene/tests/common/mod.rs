@@ -142,7 +142,7 @@ impl GltfBuilder {
     }
 
     fn view(&mut self, bytes: &[u8]) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let offset = self.bin.len();
@@ -282,11 +282,11 @@ impl GltfBuilder {
         let mut doc = self.document("");
         doc["buffers"] = json!([{"byteLength": self.bin.len()}]);
         let mut js = serde_json::to_vec(&doc).expect("json");
-        while js.len() % 4 != 0 {
+        while !js.len().is_multiple_of(4) {
             js.push(b' ');
         }
         let mut bin = self.bin.clone();
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let total = 12 + 8 + js.len() + 8 + bin.len();
