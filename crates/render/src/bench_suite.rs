@@ -84,10 +84,13 @@ impl BenchConfig {
             rays: 1 << 20,
             brdf_ops: 1 << 24,
             cornell_side: 256,
-            // 32 spp: ≈ 1.5 s per 1-thread `path` run here, long enough for
-            // the parallel efficiency to rise above the host's noise.
-            cornell_spp_direct: 32,
-            cornell_spp_path: 32,
+            // ≈ 2 s per 1-thread run of either here, long enough for the
+            // parallel efficiency to rise above the host's noise: at 32 spp
+            // `direct` ran 0.3–0.5 s, and two full runs a minute apart gave
+            // 85 % and 94 % (2026-12-15); 1/2-thread pairs at 128 spp gave
+            // 97.5 %.
+            cornell_spp_direct: 128,
+            cornell_spp_path: 64,
             repeats: 3,
             threads,
         };
