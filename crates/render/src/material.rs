@@ -225,6 +225,14 @@ impl ShadedBsdf {
     }
 }
 
+/// What `MaterialTable::lookup` finds at a hit: the table's entry, or the
+/// glTF PBR factors read there, to convert (a texture or vertex colour
+/// changed them, or the material index is unknown).
+enum Lookup<'a> {
+    Table(&'a ShadedBsdf),
+    Factors { base: Vec3, mr: Vec2 },
+}
+
 /// Both readings of the material at one surface point.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceMaterial {
@@ -326,14 +334,10 @@ impl MaterialTable {
     /// `surface_material(scene, hit).bsdf`, borrowed from the table where it
     /// is a constant of the material (no base-colour lookup for lecture
     /// extras, no copy of the coefficients).
-    ///
-    /// The lecture-extras case (a lookup) is inlined into the caller; the
-    /// others go through [`Self::bsdf_at_converted`].
-    #[inline(always)]
     pub fn bsdf_at<'a>(&'a self, scene: &Scene, hit: &Hit) -> Cow<'a, PhysicalBsdf> {
-        match self.entries.get(hit.material as usize) {
-            Some(MaterialEntry::Lecture(m, _)) => Cow::Borrowed(&m.bsdf),
-            _ => self.bsdf_at_converted(scene, hit),
+        match self.lookup(scene, hit) {
+            Lookup::Table(shaded) => Cow::Borrowed(&shaded.bsdf),
+            Lookup::Factors { base, mr } => Cow::Owned(from_pbr(base, mr.x, mr.y).bsdf),
         }
     }
 
@@ -355,7 +359,8 @@ impl MaterialTable {
         }
     }
 
-    /// [`Self::shaded_at`] of a glTF PBR material or an unknown index.
+    /// [`Self::shaded_at`] of a glTF PBR material or an unknown index (out of
+    /// line: the path tracer's loop stays as small as for lecture extras).
     #[inline(never)]
     fn shaded_at_converted<'a>(
         &'a self,
@@ -363,37 +368,24 @@ impl MaterialTable {
         hit: &Hit,
         slot: &'a mut Option<ShadedBsdf>,
     ) -> &'a ShadedBsdf {
-        if let Some(MaterialEntry::Pbr {
-            base: b,
-            metallic_roughness,
-            shaded,
-            ..
-        }) = self.entries.get(hit.material as usize)
-        {
-            let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
-            let mr = scene.metallic_roughness(hit);
-            if same_bits(&base.to_array(), &b.to_array())
-                && same_bits(&mr.to_array(), &metallic_roughness.to_array())
-            {
-                return shaded;
+        match self.lookup(scene, hit) {
+            Lookup::Table(shaded) => shaded,
+            Lookup::Factors { base, mr } => {
+                slot.insert(ShadedBsdf::new(from_pbr(base, mr.x, mr.y).bsdf))
             }
-            return slot.insert(ShadedBsdf::new(from_pbr(base, mr.x, mr.y).bsdf));
-        }
-        match self.bsdf_at_converted(scene, hit) {
-            Cow::Borrowed(b) => slot.insert(ShadedBsdf::new(*b)),
-            Cow::Owned(b) => slot.insert(ShadedBsdf::new(b)),
         }
     }
 
-    /// [`Self::bsdf_at`] of a glTF PBR material or an unknown index.
-    #[inline(never)]
-    fn bsdf_at_converted<'a>(&'a self, scene: &Scene, hit: &Hit) -> Cow<'a, PhysicalBsdf> {
+    /// The table's BSDF where it is the hit's, else the glTF PBR factors at
+    /// the hit (what [`surface_material`] converts).
+    #[inline(always)]
+    fn lookup(&self, scene: &Scene, hit: &Hit) -> Lookup<'_> {
         match self.entries.get(hit.material as usize) {
-            Some(MaterialEntry::Lecture(m, _)) => Cow::Borrowed(&m.bsdf),
+            Some(MaterialEntry::Lecture(_, shaded)) => Lookup::Table(shaded),
             Some(MaterialEntry::Pbr {
                 base: b,
                 metallic_roughness,
-                material,
+                shaded,
                 ..
             }) => {
                 let base = scene.base_color(hit).truncate().max(Vec3::ZERO);
@@ -401,12 +393,16 @@ impl MaterialTable {
                 if same_bits(&base.to_array(), &b.to_array())
                     && same_bits(&mr.to_array(), &metallic_roughness.to_array())
                 {
-                    Cow::Borrowed(&material.bsdf)
+                    Lookup::Table(shaded)
                 } else {
-                    Cow::Owned(from_pbr(base, mr.x, mr.y).bsdf)
+                    Lookup::Factors { base, mr }
                 }
             }
-            None => Cow::Owned(surface_material(scene, hit).bsdf),
+            // `surface_material` of an unknown index: PBR at the hit's factors.
+            None => Lookup::Factors {
+                base: scene.base_color(hit).truncate().max(Vec3::ZERO),
+                mr: scene.metallic_roughness(hit),
+            },
         }
     }
 

@@ -34,7 +34,8 @@
 //! of siblings in one cache line (the search is a tree walk). Copying the
 //! nodes in and out cost 70 + 30 ms at load 5 (fresh pages), more than the
 //! searches gained. On the way: with the primitive count and first index as
-//! raw bits in the boxes' w lanes (as `ploc.rs`' clusters), the searches ran
+//! raw bits in the boxes' w lanes (as `ploc.rs`' clusters, where the same
+//! flip measured no faster: its cost arithmetic does not hit it), the searches ran
 //! 3.4× slower — the compiler computes the diagonals and half areas in all
 //! four SIMD lanes, the small integers are denormal floats, and each
 //! operation on them takes a microcode assist (`perf`: two thirds of the
@@ -379,22 +380,14 @@ mod tests {
     use crate::BuildPreset;
     use crate::build::{Ploc, Reinsert, bvh2_with, params, ploc_only, tests::mesh};
 
-    /// Every field of a node, as bits (`Bvh2Node` has no `PartialEq`, and
-    /// `==` on floats would equate 0.0 with −0.0).
+    /// Every field of a node, as bits: PLOC's test comparison
+    /// (`ploc::tests::bits`, boxes and links) and the `meta` words, which
+    /// reinsertion moves with the nodes.
     fn bits(n: &Bvh2Node) -> [u32; 10] {
-        let (a, b) = (n.aabb().min, n.aabb().max);
-        [
-            a.x.to_bits(),
-            a.y.to_bits(),
-            a.z.to_bits(),
-            b.x.to_bits(),
-            b.y.to_bits(),
-            b.z.to_bits(),
-            n.prim_count,
-            n.first_index,
-            n.meta1,
-            n.meta2,
-        ]
+        let mut all = [0; 10];
+        all[..8].copy_from_slice(&crate::build::ploc::tests::bits(n));
+        all[8..].copy_from_slice(&[n.meta1, n.meta2]);
+        all
     }
 
     /// `ours` is `theirs`: every node's bits, the primitive indices, the
