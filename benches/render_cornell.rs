@@ -2,8 +2,8 @@
 //! ceiling light) at 256×256 through the library API `render::render`, with the
 //! `direct` and the `path` (unbounded depth) integrators, all threads.
 //! Throughput = camera samples (width × height × spp), so criterion's
-//! "elements/s" is samples/s, the figure compared with Mitsuba 3 in
-//! /work/notes/PERF.md.
+//! "elements/s" is samples/s, the figure compared with Mitsuba 3 in the
+//! README's "Side by side with Embree and Mitsuba".
 //!
 //!     cargo bench -p suite --bench render_cornell
 

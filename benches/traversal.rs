@@ -9,7 +9,7 @@
 //!     cargo bench -p suite --bench traversal
 //!     cargo bench -p suite --bench traversal -- 'bunny/primary'    # a subset
 //!
-//! The same rays as Embree's are traced by `render rays` (see /work/notes/PERF.md);
+//! The same rays as Embree's are traced by `render rays` (README, "`render rays`");
 //! this bench measures the library calls without file IO.
 
 mod common;

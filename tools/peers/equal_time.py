@@ -9,7 +9,10 @@ Phase 1 (speed): each engine renders scenes/cornell-box.gltf at 256x256, path
 tracing with unbounded depth, --speed-spp samples per pixel, 2 threads, back to
 back: the project (`render SCENE --integrator path --spp N --width 256 --height 256
 --threads 2`), Mitsuba llvm_ad_rgb and Mitsuba scalar_rgb
-(tools/peers/mitsuba_cornell.py). samples/s = 256*256*spp / render seconds
+(tools/peers/mitsuba_cornell.py, with Russian roulette from the same vertex as
+the project's: `--rr-depth 4`; before 2026-12-19 Mitsuba ran its default
+rr_depth 5, one guaranteed bounce more per path, ≈ 15 % slower per sample than
+the estimator the project runs). samples/s = 256*256*spp / render seconds
 (scene loading and, for llvm, JIT compilation excluded: the project's figure is
 the library's RenderStats.seconds printed in its summary line).
 
@@ -55,7 +58,7 @@ def run_project(a, spp, out):
 
 def run_mitsuba(a, variant, spp, out):
     cmd = [sys.executable, os.path.join(HERE, "mitsuba_cornell.py"), "--scene", a.scene, "--variant", variant,
-           "--spp", str(spp), "--threads", str(a.threads), "--out", out]
+           "--spp", str(spp), "--threads", str(a.threads), "--rr-depth", str(a.mitsuba_rr_depth), "--out", out]
     if spp > 1024:
         cmd += ["--pass-spp", "1024"]
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -84,6 +87,8 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--speed-spp", type=int, default=64)
     ap.add_argument("--budget", type=float, default=10.0, help="seconds per engine in phase 2 (0 = skip)")
+    ap.add_argument("--mitsuba-rr-depth", type=int, default=4,
+                    help="Mitsuba's rr_depth (4: the project's Russian roulette start; Mitsuba's default is 5)")
     ap.add_argument("--engines", default="project,llvm_ad_rgb,scalar_rgb")
     ap.add_argument("--project-args", nargs=argparse.REMAINDER, default=[],
                     help="extra arguments for `render` (e.g. --sampler independent), last on the line")

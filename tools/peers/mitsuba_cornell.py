@@ -12,7 +12,10 @@ only reads the project's scene file. It parses the glTF JSON with the standard
 library (buffers: data URIs, .bin files or a .glb BIN chunk), flattens the default
 scene's node tree to world-space triangles per primitive, writes them as binary
 PLY files into --mesh-dir, and renders them with Mitsuba's `path` integrator
-(max_depth -1 = unbounded, Russian roulette from Mitsuba's default rr_depth 5).
+(max_depth -1 = unbounded). Russian roulette starts where the project's does
+(`--rr-depth 4`: the continuation from the 4th vertex on, crates/render/src/
+integrator/path.rs), not at Mitsuba's default rr_depth 5, so that both engines
+run the same estimator; `--rr-depth 5` gives Mitsuba's default.
 
 Conventions (as in ../shared/peers/README.md and the project's loader):
   * baseColorFactor.rgb -> `diffuse` reflectance (the Cornell box is Lambertian;
@@ -208,7 +211,7 @@ def look_at_from(world):
 def build_scene(mi, args, doc, prims, camera, warnings):
     os.makedirs(args.mesh_dir, exist_ok=True)
     scene = {"type": "scene",
-             "integrator": {"type": "path", "max_depth": -1}}
+             "integrator": {"type": "path", "max_depth": -1, "rr_depth": args.rr_depth}}
     lights = []
     for p in prims:
         if not p["faces"]:
@@ -258,6 +261,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--warmup", type=int, default=-1,
                     help="untimed renders first (default: 1 for llvm_ad_rgb, 0 for scalar_rgb)")
+    ap.add_argument("--rr-depth", type=int, default=4,
+                    help="Mitsuba's rr_depth (default 4: the project's Russian roulette start; Mitsuba's own default is 5)")
     ap.add_argument("--mesh-dir", default="/work/peers-out/mitsuba-meshes")
     ap.add_argument("--out", required=True, help="EXR output")
     a = ap.parse_args(argv)

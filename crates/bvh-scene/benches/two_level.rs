@@ -21,7 +21,7 @@
 //! Build times are wall-clock medians of [`BUILD_REPEATS`] builds (rayon, all
 //! cores), traversal is single-threaded criterion with `Throughput::Elements`.
 //! The setup checks that all three give the same closest `t` (10⁻⁴ relative) on
-//! 10⁴ rays and panics otherwise. Results: /work/notes/TWO-LEVEL.md.
+//! 10⁴ rays and panics otherwise. It prints its figures; none are kept in the repository.
 //!
 //! `cargo bench -p bvh-scene --bench two_level -- --warm-up-time 1 --measurement-time 3`
 
