@@ -106,7 +106,7 @@ fn cancel_from_another_thread_gives_partial() {
     let rendered = check_partial(&out.film, &full.film);
     eprintln!("cancelled render: {rendered} of 4096 pixels rendered");
     assert!(
-        rendered >= 256 && rendered < 4096,
+        (256..4096).contains(&rendered),
         "{rendered} pixels rendered"
     );
     assert_eq!(rendered % 256, 0, "whole tiles only");
@@ -391,7 +391,7 @@ fn lecture_point_probe() {
 /// Box and Gaussian filters keep a constant image constant: in the white
 /// furnace (ρ = 1 sphere in radiance 1) every pixel's expectation is 1; the
 /// image mean is within 6e-4 (the README's shading-normal bias bound, 5.7e-4)
-/// + Z·σ̂ of 1, and pixels whose whole filter support sees only the
+/// plus Z·σ̂ of 1, and pixels whose whole filter support sees only the
 /// environment read exactly 1 (1e-6). And a Gaussian-filtered render is
 /// bit-identical when rendered as 4 crops.
 #[test]

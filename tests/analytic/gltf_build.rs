@@ -116,7 +116,7 @@ pub fn write_scene(
         for i in [0u16, 1, 2, 0, 2, 3] {
             bin.extend_from_slice(&i.to_le_bytes());
         }
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         views.push(json!({"buffer": 0, "byteOffset": off, "byteLength": 12}));

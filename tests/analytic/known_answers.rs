@@ -77,12 +77,8 @@ fn furnace(name: &str, rho: f64) {
                 if outside(x, y) {
                     let i = out.film.index_of(x, y).expect("pixel");
                     let v = beauty.pixel(i);
-                    for c in 0..3 {
-                        assert!(
-                            (v[c] - 1.0).abs() <= 1e-6,
-                            "{name} background ({x},{y}) = {}",
-                            v[c]
-                        );
+                    for c in v.iter().take(3) {
+                        assert!((c - 1.0).abs() <= 1e-6, "{name} background ({x},{y}) = {c}");
                     }
                 }
             }
