@@ -8,10 +8,13 @@
 //! the index, so this sampler computes the same values from:
 //! - the hash state after `(seed, x, y)`, once per pixel (the hash is a left
 //!   fold, `brdf::sampler::hash_words`), so a dimension's seeds cost the
-//!   fold's last step;
-//! - a per-pixel cache of those seeds, filled in dimension order by the
-//!   pixel's first sample and reused by its other samples (the render loop
-//!   draws a pixel's samples one after the other);
+//!   fold's last step, whose first half (`mix64(d + offset)`, a function of
+//!   the dimension `d` alone) is tabulated;
+//! - a per-pixel cache of those seeds, one slot per dimension stamped with
+//!   the pixel it holds, filled by the pixel's first draw of the dimension
+//!   and reused by its other samples (the render loop draws a pixel's
+//!   samples one after the other). Stamps, not a prefix: a skipped
+//!   dimension costs one increment, nothing is hashed for it;
 //! - the index bit-reversed once per sample, and the two linear maps (over
 //!   GF(2)) a draw applies to the dimension's permuted index `j` — the bit
 //!   reversal that gives the shuffled index `i = reverse(j)`, and the second
@@ -33,7 +36,13 @@
 //!   instructions (AVX2) against ≈ 75 for
 //!   one sample's scalar 2D draw: the Cornell box's `path` render (64²,
 //!   16 spp, callgrind) went from 411.7 to 400.6 M instructions, with the
-//!   same image.
+//!   same image. A dimension's block values live in the same slot as its
+//!   seeds (one bounds check, one stamp compare, ≈ 16 instructions a draw
+//!   from a computed block), are written in place, and a block's reversed
+//!   indices are `reverse(base) | reverse(lane)` (one reversal, not 8): with
+//!   the stamped seed cache and the tabulated dimension words, the same
+//!   render went from 390.6 to 381.2 M instructions (the sampler from ≈ 516
+//!   to ≈ 430 a sample).
 //!
 //! Determinism is unchanged: every value is still a function of
 //! (seed, pixel, sample index, dimension) only; the cache holds only such
@@ -43,21 +52,43 @@ use brdf::Sampler;
 use brdf::sampler::{hash_words, nested_uniform_scramble};
 use glam::{UVec2, Vec2};
 
-/// Largest number of dimensions whose seeds are cached per pixel (12 KiB);
-/// deeper dimensions of an unusually long path are hashed on every draw.
+/// Dimensions with a [`DimSlot`] (seed cache and block values); deeper
+/// dimensions of an unusually long path are hashed on every draw and drawn
+/// sample by sample.
 const MAX_CACHED_DIMENSIONS: usize = 1024;
+
+/// Slots allocated up front (≈ 6 KiB): paths deeper than this grow the slots
+/// in a cold path.
+const INITIAL_SLOTS: usize = 64;
 
 /// `hash_words`' per-word offset (brdf::sampler, the fold's step).
 const HASH_WORD_OFFSET: u64 = 0x632b_e59b_d9b4_e019;
 
 /// SplitMix64 finalizer (Steele, Lea, Flood 2014), as brdf::sampler's `mix64`.
-fn mix64(mut x: u64) -> u64 {
+const fn mix64(mut x: u64) -> u64 {
     x ^= x >> 30;
     x = x.wrapping_mul(0xbf58_476d_1ce4_e5b9);
     x ^= x >> 27;
     x = x.wrapping_mul(0x94d0_49bb_1331_11eb);
     x ^ (x >> 31)
 }
+
+/// `mix64(d + HASH_WORD_OFFSET)`: the dimension word's half of the hash's last
+/// fold step, a function of `d` alone.
+const fn dimension_word(d: u32) -> u64 {
+    mix64((d as u64).wrapping_add(HASH_WORD_OFFSET))
+}
+
+/// [`dimension_word`] of the cached dimensions, tabulated (8 KiB).
+static DIMENSION_WORDS: [u64; MAX_CACHED_DIMENSIONS] = {
+    let mut t = [0u64; MAX_CACHED_DIMENSIONS];
+    let mut d = 0;
+    while d < MAX_CACHED_DIMENSIONS {
+        t[d] = dimension_word(d as u32);
+        d += 1;
+    }
+    t
+};
 
 /// `[0, 1)` from the high 24 bits, as brdf::sampler's `to_unit_f32`.
 fn to_unit_f32(x: u32) -> f32 {
@@ -144,12 +175,17 @@ impl SkipSampler for brdf::PcgSampler {}
 /// Samples whose values of a dimension are computed together (module docs).
 pub(crate) const LANES: usize = 8;
 
-/// One dimension's values for the [`LANES`] samples of a block: the first
-/// coordinate (a 1D draw's value) and the second.
+/// What the sampler keeps of one dimension: its values for the [`LANES`]
+/// samples of a block (`x`, a 1D draw's value, and `y`), valid when `block`
+/// is the current block's id, and its scramble seeds, valid when `pixel` is
+/// the current pixel's id. Ids start at 1, so a zeroed slot holds nothing.
 #[derive(Clone, Copy, Debug, Default)]
-struct BlockValues {
+struct DimSlot {
     x: [f32; LANES],
     y: [f32; LANES],
+    block: u64,
+    pixel: u64,
+    seeds: [u32; 3],
 }
 
 /// `brdf::SobolSampler` with the per-pixel hash prefix, seed cache and sample
@@ -161,15 +197,16 @@ pub(crate) struct PixelSobol {
     /// Samples the caller draws per pixel: indices `0 .. samples_per_pixel`,
     /// the range whose full blocks are computed lane-wise.
     samples_per_pixel: u32,
-    /// The pixel `pixel_hash` and `seeds` belong to; `None` before the first sample.
+    /// The pixel `pixel_hash` and `pixel_id` belong to; `None` before the first sample.
     cached_pixel: Option<UVec2>,
     /// `hash_words(&[seed, x, y])`: the hash state before the dimension word.
     pixel_hash: u64,
-    /// Scramble seeds of dimensions `0 .. seeds.len()` of `cached_pixel`.
-    seeds: Vec<[u32; 3]>,
-    index: u32,
-    /// `index.reverse_bits()`.
+    /// Identifies the current pixel in the slots' `pixel` stamps.
+    pixel_id: u64,
+    /// The current sample's index, bit-reversed.
     index_reversed: u32,
+    /// `index - block_base`, below [`LANES`].
+    lane: u32,
     dimension: u32,
     /// `true` when blocks are computed lane-wise on this CPU ([`blocks_pay`]).
     lanes: bool,
@@ -177,15 +214,25 @@ pub(crate) struct PixelSobol {
     in_block: bool,
     /// First index of the current block (a multiple of [`LANES`]).
     block_base: u32,
-    /// Identifies the current (pixel, block); `values[d]` is valid for it
-    /// when `stamps[d] == block_id`. Never 0, the stamp of an empty slot.
+    /// Identifies the current (pixel, block) in the slots' `block` stamps.
     block_id: u64,
     /// The block's indices, bit-reversed.
     block_reversed: [u32; LANES],
-    /// Dimension `d`'s values for the block, when `stamps[d] == block_id`.
-    values: Vec<BlockValues>,
-    stamps: Vec<u64>,
+    /// Dimension `d`'s seeds and block values (`slots.len() ≤ MAX_CACHED_DIMENSIONS`).
+    slots: Vec<DimSlot>,
 }
+
+/// `reverse(k)` for the lanes `k < LANES`: the block of base `b` (a multiple of
+/// `LANES`) has indices `b | k`, so reversed `reverse(b) | reverse(k)`.
+const LANE_REVERSED: [u32; LANES] = {
+    let mut t = [0u32; LANES];
+    let mut k = 0;
+    while k < LANES {
+        t[k] = (k as u32).reverse_bits();
+        k += 1;
+    }
+    t
+};
 
 impl PixelSobol {
     /// A sampler for pixels drawn at indices `0 .. samples_per_pixel` (any
@@ -196,38 +243,30 @@ impl PixelSobol {
             samples_per_pixel,
             cached_pixel: None,
             pixel_hash: 0,
-            seeds: Vec::new(),
-            index: 0,
+            pixel_id: 0,
             index_reversed: 0,
+            lane: 0,
             dimension: 0,
             lanes: blocks_pay(),
             in_block: false,
             block_base: 0,
             block_id: 0,
             block_reversed: [0; LANES],
-            values: Vec::new(),
-            stamps: Vec::new(),
+            slots: vec![DimSlot::default(); INITIAL_SLOTS],
         }
     }
 
     /// `brdf::SobolSampler::dimension_seeds` of dimension `d`: index shuffle, x and y scramble.
+    #[inline(always)]
     fn hash_seeds(&self, d: u32) -> [u32; 3] {
         // The fold step of `hash_words` for the last word, `d`.
-        let h = mix64(self.pixel_hash ^ mix64(u64::from(d).wrapping_add(HASH_WORD_OFFSET)));
+        let word = match DIMENSION_WORDS.get(d as usize) {
+            Some(&w) => w,
+            None => dimension_word(d),
+        };
+        let h = mix64(self.pixel_hash ^ word);
         let h2 = mix64(h);
         [h as u32, (h >> 32) as u32, h2 as u32]
-    }
-
-    /// Advances the dimension; caches its seeds when it is the next uncached one
-    /// (so the cache stays a prefix).
-    fn skip_dimension(&mut self) {
-        let d = self.dimension;
-        self.dimension = d.wrapping_add(1);
-        let di = d as usize;
-        if di == self.seeds.len() && di < MAX_CACHED_DIMENSIONS {
-            let s = self.hash_seeds(d);
-            self.seeds.push(s);
-        }
     }
 
     /// The seeds of the current dimension; advances the dimension.
@@ -235,25 +274,44 @@ impl PixelSobol {
     fn dimension_seeds(&mut self) -> [u32; 3] {
         let d = self.dimension;
         self.dimension = d.wrapping_add(1);
-        let di = d as usize;
-        if let Some(s) = self.seeds.get(di) {
-            return *s;
+        if let Some(slot) = self.slots.get(d as usize)
+            && slot.pixel == self.pixel_id
+        {
+            return slot.seeds;
         }
         self.uncached_seeds(d)
     }
 
-    /// [`Self::dimension_seeds`] of a dimension not in the cache yet (the
-    /// pixel's first sample, or past [`MAX_CACHED_DIMENSIONS`]).
+    /// [`Self::dimension_seeds`] of a dimension whose seeds are not cached for
+    /// this pixel (its first draw in the pixel, or past [`MAX_CACHED_DIMENSIONS`]).
     #[cold]
     #[inline(never)]
     fn uncached_seeds(&mut self, d: u32) -> [u32; 3] {
-        let di = d as usize;
         let s = self.hash_seeds(d);
-        // Dimensions are drawn in order from 0, so `di == seeds.len()` here.
-        if di == self.seeds.len() && di < MAX_CACHED_DIMENSIONS {
-            self.seeds.push(s);
+        if self.grow_slots(d as usize) {
+            let slot = &mut self.slots[d as usize];
+            slot.seeds = s;
+            slot.pixel = self.pixel_id;
         }
         s
+    }
+
+    /// Makes `slots[d]` exist if `d < MAX_CACHED_DIMENSIONS`; `true` if it does.
+    #[inline(always)]
+    fn grow_slots(&mut self, d: usize) -> bool {
+        d < self.slots.len() || self.grow_slots_cold(d)
+    }
+
+    /// [`Self::grow_slots`] past the slots allocated so far.
+    #[cold]
+    #[inline(never)]
+    fn grow_slots_cold(&mut self, d: usize) -> bool {
+        if d >= MAX_CACHED_DIMENSIONS {
+            return false;
+        }
+        let len = (d + 1).next_power_of_two().min(MAX_CACHED_DIMENSIONS);
+        self.slots.resize(len, DimSlot::default());
+        true
     }
 
     /// Starts the block of indices `base .. base + LANES` (of the current
@@ -265,8 +323,9 @@ impl PixelSobol {
             && base
                 .checked_add(LANES as u32)
                 .is_some_and(|end| end <= self.samples_per_pixel);
-        for (k, r) in self.block_reversed.iter_mut().enumerate() {
-            *r = base.wrapping_add(k as u32).reverse_bits();
+        let r = base.reverse_bits();
+        for (b, &k) in self.block_reversed.iter_mut().zip(&LANE_REVERSED) {
+            *b = r | k;
         }
     }
 
@@ -277,38 +336,45 @@ impl PixelSobol {
     #[inline(always)]
     fn block_draw(&mut self) -> Option<(f32, f32)> {
         let d = self.dimension as usize;
-        let lane = (self.index - self.block_base) as usize;
-        if let (Some(v), Some(&stamp)) = (self.values.get(d), self.stamps.get(d))
-            && stamp == self.block_id
+        // `lane < LANES` (start_pixel_sample); the mask lets the compiler see it.
+        let lane = self.lane as usize & (LANES - 1);
+        if let Some(slot) = self.slots.get(d)
+            && slot.block == self.block_id
         {
             self.dimension += 1;
-            return Some((v.x[lane], v.y[lane]));
+            return Some((slot.x[lane], slot.y[lane]));
         }
-        if d >= MAX_CACHED_DIMENSIONS {
-            return None;
-        }
-        let v = self.fill_block(d);
-        Some((v.x[lane], v.y[lane]))
+        self.fill_block(d)
     }
 
-    /// Computes dimension `d` (the current one) for the block and stores it;
-    /// advances the dimension.
+    /// Computes dimension `d` (the current one) for the block, stores it and
+    /// returns the current sample's value; advances the dimension. `None`
+    /// past [`MAX_CACHED_DIMENSIONS`] (not advanced).
     #[inline(never)]
-    fn fill_block(&mut self, d: usize) -> BlockValues {
-        let seeds = self.dimension_seeds();
+    fn fill_block(&mut self, d: usize) -> Option<(f32, f32)> {
+        if !self.grow_slots(d) {
+            return None;
+        }
+        self.dimension += 1;
+        let (pixel_id, block_id) = (self.pixel_id, self.block_id);
+        let lane = self.lane as usize & (LANES - 1);
+        let seeds = match self.slots[d] {
+            DimSlot { pixel, seeds, .. } if pixel == pixel_id => seeds,
+            _ => self.hash_seeds(d as u32),
+        };
+        let slot = &mut self.slots[d];
+        slot.seeds = seeds;
+        slot.pixel = pixel_id;
+        slot.block = block_id;
         // SAFETY: `in_block` (the only caller's condition) requires
         // `self.lanes`, which `blocks_pay` set only on a CPU with AVX2.
         #[cfg(target_arch = "x86_64")]
-        let v = unsafe { block_values_avx2(&self.block_reversed, seeds) };
+        unsafe {
+            block_values_avx2(&self.block_reversed, seeds, &mut slot.x, &mut slot.y)
+        };
         #[cfg(not(target_arch = "x86_64"))]
-        let v = block_values(&self.block_reversed, seeds);
-        if d >= self.values.len() {
-            self.values.resize(d + 1, BlockValues::default());
-            self.stamps.resize(d + 1, 0);
-        }
-        self.values[d] = v;
-        self.stamps[d] = self.block_id;
-        v
+        block_values(&self.block_reversed, seeds, &mut slot.x, &mut slot.y);
+        Some((slot.x[lane], slot.y[lane]))
     }
 }
 
@@ -339,9 +405,13 @@ fn superset_xor(mut z: u32) -> u32 {
 /// the compiler computes each over the lanes in a few SIMD instructions
 /// where the CPU has 32-bit lane multiplies ([`block_values_avx2`]).
 #[inline(always)]
-fn block_values(reversed: &[u32; LANES], [s_index, s_x, s_y]: [u32; 3]) -> BlockValues {
-    let mut v = BlockValues::default();
-    for ((&r, vx), vy) in reversed.iter().zip(&mut v.x).zip(&mut v.y) {
+fn block_values(
+    reversed: &[u32; LANES],
+    [s_index, s_x, s_y]: [u32; 3],
+    xs: &mut [f32; LANES],
+    ys: &mut [f32; LANES],
+) {
+    for ((&r, vx), vy) in reversed.iter().zip(xs).zip(ys) {
         // i = reverse(lk(reverse(index), s_index)) = nested_uniform_scramble(index, s_index).
         let i = laine_karras(r, s_index).reverse_bits();
         let x = laine_karras(i, s_x);
@@ -349,7 +419,6 @@ fn block_values(reversed: &[u32; LANES], [s_index, s_x, s_y]: [u32; 3]) -> Block
         *vx = to_unit_f32(x.reverse_bits());
         *vy = to_unit_f32(y.reverse_bits());
     }
-    v
 }
 
 /// [`block_values`] compiled for AVX2 (8 lanes a register). Without AVX2
@@ -362,8 +431,13 @@ fn block_values(reversed: &[u32; LANES], [s_index, s_x, s_y]: [u32; 3]) -> Block
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
-fn block_values_avx2(reversed: &[u32; LANES], seeds: [u32; 3]) -> BlockValues {
-    block_values(reversed, seeds)
+fn block_values_avx2(
+    reversed: &[u32; LANES],
+    seeds: [u32; 3],
+    xs: &mut [f32; LANES],
+    ys: &mut [f32; LANES],
+) {
+    block_values(reversed, seeds, xs, ys)
 }
 
 /// Whether blocks are computed lane-wise on this CPU ([`block_values_avx2`]).
@@ -383,13 +457,15 @@ impl Sampler for PixelSobol {
         if self.cached_pixel != Some(pixel) {
             self.cached_pixel = Some(pixel);
             self.pixel_hash = hash_words(&[self.seed, u64::from(pixel.x), u64::from(pixel.y)]);
-            self.seeds.clear();
+            self.pixel_id += 1;
             self.new_block(base);
         } else if base != self.block_base {
             self.new_block(base);
         }
-        self.index = index;
-        self.index_reversed = index.reverse_bits();
+        let lane = index - base;
+        self.lane = lane;
+        // reverse(base | lane) (`LANE_REVERSED`); block_reversed[0] = reverse(base).
+        self.index_reversed = self.block_reversed[0] | LANE_REVERSED[lane as usize & (LANES - 1)];
         self.dimension = 0;
     }
 
@@ -428,12 +504,16 @@ impl Sampler for PixelSobol {
     }
 }
 
+/// A skipped dimension needs nothing computed: the slots are stamped, not a
+/// prefix, so a later dimension's seeds and values do not depend on it.
 impl SkipSampler for PixelSobol {
+    #[inline(always)]
     fn skip_1d(&mut self) {
-        self.skip_dimension();
+        self.dimension = self.dimension.wrapping_add(1);
     }
+    #[inline(always)]
     fn skip_2d(&mut self) {
-        self.skip_dimension();
+        self.dimension = self.dimension.wrapping_add(1);
     }
 }
 
