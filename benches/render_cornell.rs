@@ -3,7 +3,7 @@
 //! `direct` and the `path` (unbounded depth) integrators, all threads.
 //! Throughput = camera samples (width × height × spp), so criterion's
 //! "elements/s" is samples/s, the figure compared with Mitsuba 3 in the
-//! README's "Side by side with Embree and Mitsuba".
+//! README's "Path tracing against Mitsuba 3".
 //!
 //!     cargo bench -p suite --bench render_cornell
 
