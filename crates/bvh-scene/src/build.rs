@@ -365,9 +365,10 @@ fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bv
         match (config.sort_precision, which) {
             // obvhs' tree, node for node, with every pass parallel.
             (SortPrecision::U64, Ploc::Ours) => ploc::build(
-                &aabbs,
+                aabbs,
                 config.ploc_search_distance,
                 config.search_depth_threshold,
+                config.reinsertion_batch_ratio > 0.0,
             ),
             _ => PlocBuilder::with_capacity(triangles.len()).build(
                 config.ploc_search_distance,

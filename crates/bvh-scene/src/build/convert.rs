@@ -215,7 +215,11 @@ impl<'a> Converter<'a> {
         Converter {
             nodes: &bvh2.nodes,
             primitive_indices: &bvh2.primitive_indices,
-            decisions: (0..bvh2.nodes.len()).map(|_| AtomicU64::new(0)).collect(),
+            // In parallel: 16 MB for 10⁶ triangles, 4–6 ms on one thread.
+            decisions: (0..bvh2.nodes.len())
+                .into_par_iter()
+                .map(|_| AtomicU64::new(0))
+                .collect(),
             top: Mutex::new(Vec::new()),
             max_prims,
             leaf_cost,

@@ -18,10 +18,27 @@
 //! list (each cluster's nearest neighbour, then output positions from exact
 //! integer prefix sums), and the Morton sort is rayon's deterministic pattern-
 //! defeating quicksort, so the tree is the same for any thread count.
+//!
+//! Memory (2026-12-24): on this VM a page the process has not touched yet
+//! costs ≈ 3.3 µs to fault in (`perf stat` on `render info` of the
+//! 10⁶-triangle sphere: 85.7 k page faults, 0.28 s of system time), so every
+//! fresh megabyte costs ≈ 0.85 ms of CPU, and the merges, which write the
+//! 96 MB node array and the second 32 MB cluster buffer, take most of the
+//! build's faults. The boxes are dropped once they are in the clusters, before
+//! the second buffer is allocated, so that it takes their (already faulted)
+//! memory: 85.7 k → 80.9 k faults (3 runs each, ±10). And, when asked, the
+//! merges write the parent links (`Bvh2::parents`, obvhs' `compute_parents`
+//! exactly, tested) as they write each pair, instead of the reinsertion
+//! computing them from scratch: an 8 MB serial fill and a parallel pass over
+//! the 96 MB of nodes (11–15 ms on the sphere, `reinsert.rs`) become two stores
+//! per merge into lines the merge passes touch in Morton order.
 
-use std::mem;
+use std::{
+    mem,
+    sync::atomic::{AtomicU32, Ordering},
+};
 
-use bytemuck::{Pod, Zeroable, zeroed_vec};
+use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3A, Vec4};
 use obvhs::{
     aabb::Aabb,
@@ -30,7 +47,8 @@ use obvhs::{
 };
 use rayon::{
     iter::{
-        IndexedParallelIterator, IntoParallelIterator, IntoParallelRefIterator, ParallelIterator,
+        IndexedParallelIterator, IntoParallelIterator, IntoParallelRefIterator, ParallelExtend,
+        ParallelIterator,
     },
     slice::ParallelSliceMut,
 };
@@ -81,6 +99,12 @@ impl Cluster {
         }
     }
 
+    /// The first of the two children of an inner node; `None` for a leaf.
+    #[inline(always)]
+    fn children(&self) -> Option<usize> {
+        (self.min.w.to_bits() & PRIM_COUNT_MASK == 0).then_some(self.max.w.to_bits() as usize)
+    }
+
     /// The edges on the longest path down to a leaf, saturated at 255.
     #[inline(always)]
     fn height(&self) -> u8 {
@@ -112,19 +136,28 @@ struct Morton {
 
 /// The PLOC BVH2 of `aabbs` (primitive `i` has box `aabbs[i]`): distance-1
 /// search for the first `threshold` passes, then `distance`, as obvhs'
-/// `PlocBuilder::build(distance, aabbs, identity, SortPrecision::U64, threshold)`.
-pub(crate) fn build(aabbs: &[Aabb], distance: PlocSearchDistance, threshold: usize) -> Bvh2 {
+/// `PlocBuilder::build(distance, aabbs, identity, SortPrecision::U64, threshold)`;
+/// with `parents`, also its parent links (`Bvh2::parents`, for the
+/// reinsertion; left empty otherwise, as obvhs' builder leaves them, so that
+/// the leaf collapser of the presets without reinsertion does not maintain
+/// them). The boxes are freed as soon as the clusters hold them.
+pub(crate) fn build(
+    aabbs: Vec<Aabb>,
+    distance: PlocSearchDistance,
+    threshold: usize,
+    parents: bool,
+) -> Bvh2 {
     match distance {
-        PlocSearchDistance::Minimum => build_with::<1>(aabbs, threshold),
-        PlocSearchDistance::VeryLow => build_with::<2>(aabbs, threshold),
-        PlocSearchDistance::Low => build_with::<6>(aabbs, threshold),
-        PlocSearchDistance::Medium => build_with::<14>(aabbs, threshold),
-        PlocSearchDistance::High => build_with::<24>(aabbs, threshold),
-        PlocSearchDistance::VeryHigh => build_with::<32>(aabbs, threshold),
+        PlocSearchDistance::Minimum => build_with::<1>(aabbs, threshold, parents),
+        PlocSearchDistance::VeryLow => build_with::<2>(aabbs, threshold, parents),
+        PlocSearchDistance::Low => build_with::<6>(aabbs, threshold, parents),
+        PlocSearchDistance::Medium => build_with::<14>(aabbs, threshold, parents),
+        PlocSearchDistance::High => build_with::<24>(aabbs, threshold, parents),
+        PlocSearchDistance::VeryHigh => build_with::<32>(aabbs, threshold, parents),
     }
 }
 
-fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
+fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: bool) -> Bvh2 {
     let n = aabbs.len();
     let mut bvh = Bvh2::zeroed(n);
     if n == 0 {
@@ -157,10 +190,24 @@ fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
         .par_iter()
         .map(|m| Cluster::leaf(&aabbs[m.index as usize], m.index as u32))
         .collect();
+    // The boxes are in the clusters now: `next` can take their memory, already
+    // faulted in (see the module doc), written in parallel.
     drop(mortons);
-    // Fresh zeroed pages (calloc), faulted in by the first merge's parallel writes.
-    let mut next: Vec<Cluster> = zeroed_vec(n);
+    drop(aabbs);
+    let mut next: Vec<Cluster> = Vec::with_capacity(n);
+    next.par_extend(rayon::iter::repeat_n(Cluster::default(), n));
     let mut best = vec![0i8; n];
+    // Written by the merges (each node's parent link when the parent is
+    // written), the reinsertion's `init_parents_if_uninit` then has nothing to
+    // do.
+    let parents: Vec<AtomicU32> = if with_parents {
+        (0..bvh.nodes.len())
+            .into_par_iter()
+            .map(|_| AtomicU32::new(0))
+            .collect()
+    } else {
+        Vec::new()
+    };
 
     let mut count = n;
     // The pairs of children are allocated from the end down: the next pair
@@ -179,6 +226,7 @@ fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
             &best[..count],
             &mut next[..count],
             &mut bvh.nodes[..insert],
+            &parents,
         );
         if merges == 0 {
             // No mutual pair: only possible with NaN costs (non-finite boxes),
@@ -192,6 +240,7 @@ fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
                 &best[..count],
                 &mut next[..count],
                 &mut bvh.nodes[..insert],
+                &parents,
             );
         }
         insert -= 2 * merges;
@@ -201,6 +250,9 @@ fn build_with<const R: usize>(aabbs: &[Aabb], threshold: usize) -> Bvh2 {
     }
     debug_assert_eq!(insert, 1);
     bvh.nodes[0] = current[0].node();
+    if with_parents {
+        bvh.parents = parents.into_iter().map(AtomicU32::into_inner).collect();
+    }
     bvh.max_depth = max_depth(current[0].height(), depth);
     bvh.children_are_ordered_after_parents = true;
     bvh
@@ -325,7 +377,13 @@ fn fate(best: &[i8], i: usize) -> (bool, bool) {
 /// disjoint slices of `next` and of `nodes` (its pairs, below the pairs of
 /// earlier chunks: the `k`-th merge of the pass takes slots `len − 2k − 2`,
 /// `len − 2k − 1`, the order of obvhs' serial loop).
-fn merge(clusters: &[Cluster], best: &[i8], next: &mut [Cluster], nodes: &mut [Bvh2Node]) -> usize {
+fn merge(
+    clusters: &[Cluster],
+    best: &[i8],
+    next: &mut [Cluster],
+    nodes: &mut [Bvh2Node],
+    parents: &[AtomicU32],
+) -> usize {
     let count = clusters.len();
     let counts: Vec<(usize, usize)> = (0..count.div_ceil(CHUNK))
         .into_par_iter()
@@ -371,6 +429,12 @@ fn merge(clusters: &[Cluster], best: &[i8], next: &mut [Cluster], nodes: &mut [B
                     pairs[p] = left.node();
                     pairs[p + 1] = right.node();
                     let first = pair_end - pairs.len() + p;
+                    for (id, child) in [(first, &left), (first + 1, &right)] {
+                        if let (false, Some(c)) = (parents.is_empty(), child.children()) {
+                            parents[c].store(id as u32, Ordering::Relaxed);
+                            parents[c + 1].store(id as u32, Ordering::Relaxed);
+                        }
+                    }
                     out[o] = Cluster::parent(&left, &right, first as u32);
                     o += 1;
                 } else if emitted {
@@ -455,7 +519,7 @@ pub(super) mod tests {
                 (PlocSearchDistance::Low, 5),
                 (PlocSearchDistance::Medium, 3),
             ] {
-                let ours = build(&aabbs, distance, threshold);
+                let ours = build(aabbs.clone(), distance, threshold, true);
                 let indices = (0..aabbs.len() as u32).collect();
                 let theirs = PlocBuilder::with_capacity(aabbs.len()).build(
                     distance,
@@ -470,6 +534,10 @@ pub(super) mod tests {
                     assert_eq!(bits(a), bits(b), "{what}: node {k}");
                 }
                 assert_eq!(ours.primitive_indices, theirs.primitive_indices, "{what}");
+                // The parent links are obvhs' own, computed from the nodes.
+                let mut parents = Vec::new();
+                Bvh2::compute_parents(&theirs.nodes, &mut parents);
+                assert_eq!(ours.parents, parents, "{what}");
                 // obvhs' bound (passes + 1) or the exact depth, both at least
                 // its default.
                 assert!(ours.max_depth <= theirs.max_depth, "{what}");
@@ -484,7 +552,11 @@ pub(super) mod tests {
                 );
             }
         }
-        assert!(build(&[], PlocSearchDistance::Low, 5).nodes.is_empty());
+        assert!(
+            build(Vec::new(), PlocSearchDistance::Low, 5, true)
+                .nodes
+                .is_empty()
+        );
     }
 
     /// A valid tree on its own terms (not by comparison): `2n − 1` nodes, each
@@ -498,7 +570,7 @@ pub(super) mod tests {
             (boxes(40, 500), PlocSearchDistance::Medium, 3),
             (boxes(0, 2), PlocSearchDistance::Minimum, 0),
         ] {
-            let bvh = build(&aabbs, distance, threshold);
+            let bvh = build(aabbs.clone(), distance, threshold, false);
             let n = aabbs.len();
             assert_eq!(bvh.nodes.len(), 2 * n - 1);
             assert!(bvh.primitive_indices.iter().copied().eq(0..n as u32));
@@ -536,7 +608,7 @@ pub(super) mod tests {
     #[test]
     fn nan_boxes_terminate() {
         let nan = Aabb::new(Vec3A::splat(f32::NAN), Vec3A::splat(f32::NAN));
-        let bvh = build(&[nan; 5], PlocSearchDistance::Low, 0);
+        let bvh = build(vec![nan; 5], PlocSearchDistance::Low, 0, true);
         assert_eq!(bvh.nodes.len(), 9);
         let mut leaves: Vec<u32> = bvh
             .nodes

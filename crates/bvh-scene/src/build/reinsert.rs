@@ -28,7 +28,8 @@
 //! - the candidates' half areas are computed in parallel.
 //!
 //! Measured (sphere-1m, 2 threads, load ~5): parent links 15 ms (obvhs'
-//! parallel `init_parents`), candidates 9 ms (most of it `rdst`), searches
+//! parallel `init_parents`; since 2026-12-24 our PLOC writes them during its
+//! merges, and `init_parents_if_uninit` finds them there), candidates 9 ms (most of it `rdst`), searches
 //! 63–72 ms, sort of the moves 1 ms, applying them 2 ms (serial). Tried and
 //! dropped: running the passes on a 32-byte copy of the nodes with each pair
 //! of siblings in one cache line (the search is a tree walk). Copying the
