@@ -177,6 +177,41 @@
 //! | 0.03 | 15.771 (+0.37 %) | 9.866 (+0.02 %) | 0.246 / 0.257 | 2.13 / 1.92 |
 //! | 0.02 | 15.788 (+0.47 %) | 9.937 (+0.73 %) | 0.239 / 0.256 | 2.12 / 1.88 |
 //!
+//! 2026-12-24, the BVH2's order and fresh memory (sphere, 2 threads, phases
+//! with temporary `Instant`s, alternating rounds; the machine was slower
+//! than in the lead's quiet minutes, which measured 0.24 s: read the rows
+//! against each other). Another branch found the conversion at 52 instead of
+//! 89 ms on a BVH2 in depth-first order (a node's two children adjacent, then
+//! the left subtree, then the right). Three ways of handing the conversion
+//! the reinserted tree in that order were built and measured; each gave the
+//! same wide BVH (the last one: `render rays` hit files byte-identical on the
+//! sphere), and each made the build slower (ms; build s best / median):
+//!
+//! | variant | extra pass | cost pass | emission | build s |
+//! |---|---|---|---|---|
+//! | as now (6 rounds) | – | 63–77 | 70–97 | 0.405 / 0.425 |
+//! | count walk, then a parallel copy into a fresh array (6) | 97–109 | 35–45 | 58–71 | 0.469 / 0.497 |
+//! | sizes from the cost pass, copy with the decisions in the nodes' meta words, then the emission (6) | 81–91 | 58–71 | 52–67 | 0.496 / 0.526 |
+//! | as now (5 more rounds) | – | 62–72 | 68–124 | 0.365 / 0.421 |
+//! | the cost pass writes the copy (no sizes needed: each task takes blocks of 128 nodes from one array) (5) | – | 101–112 | 55–63 | 0.409 / 0.448 |
+//!
+//! The order does what was promised (cost pass −45 %, emission −15–20 %),
+//! but every copy writes ≈ 100 MB the process has not touched, and a page
+//! fault here costs ≈ 3.3 µs (`perf stat`, `render info`: 85.7 k faults, 0.28 s
+//! of system time, against 97.5 k and 97.8 k with the first and last variant):
+//! ≈ 80 ms of CPU for the copy's pages, more than the walks save. What could
+//! still pay is a copy into memory already faulted in (PLOC's two cluster
+//! buffers, 64 MB, hold 32-byte nodes: a pair per cache line), not tried.
+//! Kept instead, the same tree (hit files byte-identical on the sphere and the
+//! bunny, primary and random; Cornell box `path` and `direct` images
+//! bit-identical): [`ploc`] frees the boxes before its second cluster buffer,
+//! which then takes their pages (85.7 k → 80.9 k faults), and writes the parent
+//! links during its merges, so that the reinsertion does not compute them
+//! (reinsertion 73 → 64 ms, PLOC 136 → 141 ms, medians of 6); the converter's
+//! 16 MB decision table is initialised in parallel (4.4–5.9 → 0.4–2.8 ms).
+//! `render info`, old and new binaries alternating, 10 rounds at load 1.6–1.8:
+//! build best 0.296 → 0.295 s, median 0.358 → 0.346 s.
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same

@@ -41,6 +41,20 @@ use crate::{
 #[cfg(test)]
 pub(super) mod cwbvh;
 
+/// Starts loading the pair of nodes at `first`, `first + 1`: 96 bytes over
+/// two or three cache lines (48-byte nodes at odd indices), where one
+/// prefetch of `nodes[first]` loaded only the first line. Measured on the
+/// sphere (2 threads, 8 alternating rounds, same binary): the cost pass
+/// 40.2–55.2 (median 45.2) → 37.1–57.0 (41.1) ms, faster in 7 rounds of 8;
+/// the emission, with the same change at its two prefetches, 40.6–61.6 →
+/// 45.7–57.5 ms, the median of the differences −2.4 ms (faster in 6 of 8).
+#[inline(always)]
+fn prefetch_pair(nodes: &[Bvh2Node], first: usize) {
+    prefetch(&nodes[first]);
+    prefetch(&nodes[first].first_index);
+    prefetch(&nodes[first + 1].first_index);
+}
+
 const LEAF: u8 = 0;
 const INTERNAL: u8 = 1;
 const DISTRIBUTE: u8 = 2;
@@ -275,7 +289,7 @@ impl<'a> Converter<'a> {
         // left subtree, by which time it has arrived.
         for c in &self.nodes[l..l + 2] {
             if !c.is_leaf() {
-                prefetch(&self.nodes[c.first_index as usize]);
+                prefetch_pair(self.nodes, c.first_index as usize);
             }
         }
         let (lc, rc) = if depth < PAR_DEPTH {
@@ -628,7 +642,7 @@ impl Emitter<'_> {
         for &c in children {
             let node = &conv.nodes[c as usize];
             if !node.is_leaf() && !conv.is_inner(c) {
-                prefetch(&conv.nodes[node.first_index as usize]);
+                prefetch_pair(conv.nodes, node.first_index as usize);
             }
         }
         // The inner children, contiguous, then their subtrees.
@@ -677,7 +691,7 @@ impl Emitter<'_> {
             // that child is emitted: after its elder siblings' subtrees.
             for &c in inner {
                 let first = conv.nodes[c].first_index as usize;
-                prefetch(&conv.nodes[first]);
+                prefetch_pair(conv.nodes, first);
                 prefetch(&conv.decisions[first]);
             }
             inner
