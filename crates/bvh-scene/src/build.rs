@@ -208,9 +208,24 @@
 //! which then takes their pages (85.7 k → 80.9 k faults), and writes the parent
 //! links during its merges, so that the reinsertion does not compute them
 //! (reinsertion 73 → 64 ms, PLOC 136 → 141 ms, medians of 6); the converter's
-//! 16 MB decision table is initialised in parallel (4.4–5.9 → 0.4–2.8 ms).
-//! `render info`, old and new binaries alternating, 10 rounds at load 1.6–1.8:
-//! build best 0.296 → 0.295 s, median 0.358 → 0.346 s.
+//! 16 MB decision table is initialised in parallel (4.4–5.9 → 0.4–2.8 ms);
+//! and the conversion's walks prefetch both cache lines of the pairs they
+//! read next (`convert.rs`: cost pass median 45 → 41 ms). `render info`, old
+//! and new binaries alternating, 10 rounds at load 1.6–1.8 before the
+//! prefetches: build best 0.296 → 0.295 s, median 0.358 → 0.346 s; with them,
+//! 20 rounds at load 1.5–1.9: best 0.228 → 0.213 s, median 0.260 → 0.238 s,
+//! the new binary faster in 18 of the 20 pairs (median difference −15 ms);
+//! 20 more minutes later, the machine slower again: best 0.250 → 0.246 s,
+//! median 0.347 → 0.333 s, faster in 17 of 20 (−19 ms); page faults
+//! 86.4 k → 80.9 k (`perf stat -r 5`). The machine drifted between a 0.24 s
+//! and a 0.40 s state within minutes, so `tools/peers/build_vs_embree.py`,
+//! which runs one binary's builds as a block, did not separate the two
+//! (`--mode warm`, 6 rounds, four blocks alternating old and new: new
+//! 0.372 / 0.400 and 0.346 / 0.368 s, old 0.264 / 0.312 and 0.292 / 0.331 s,
+//! with Embree's 0.167–0.252 / 0.271–0.373 s in the same blocks; `--mode
+//! cold`: new 0.247 / 0.271 against Embree's 0.231 / 0.245, old 0.242 / 0.291
+//! against 0.202 / 0.233, the old binary's block partly overlapping another
+//! measurement). Only alternating single builds see the 5 %.
 //!
 //! # Presets: build time against tree quality
 //!
