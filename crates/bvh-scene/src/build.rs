@@ -177,6 +177,56 @@
 //! | 0.03 | 15.771 (+0.37 %) | 9.866 (+0.02 %) | 0.246 / 0.257 | 2.13 / 1.92 |
 //! | 0.02 | 15.788 (+0.47 %) | 9.937 (+0.73 %) | 0.239 / 0.256 | 2.12 / 1.88 |
 //!
+//! 2026-12-24, the BVH2's order and fresh memory (sphere, 2 threads, phases
+//! with temporary `Instant`s, alternating rounds; the machine was slower
+//! than in the lead's quiet minutes, which measured 0.24 s: read the rows
+//! against each other). Another branch found the conversion at 52 instead of
+//! 89 ms on a BVH2 in depth-first order (a node's two children adjacent, then
+//! the left subtree, then the right). Three ways of handing the conversion
+//! the reinserted tree in that order were built and measured; each gave the
+//! same wide BVH (the last one: `render rays` hit files byte-identical on the
+//! sphere), and each made the build slower (ms; build s best / median):
+//!
+//! | variant | extra pass | cost pass | emission | build s |
+//! |---|---|---|---|---|
+//! | as now (6 rounds) | – | 63–77 | 70–97 | 0.405 / 0.425 |
+//! | count walk, then a parallel copy into a fresh array (6) | 97–109 | 35–45 | 58–71 | 0.469 / 0.497 |
+//! | sizes from the cost pass, copy with the decisions in the nodes' meta words, then the emission (6) | 81–91 | 58–71 | 52–67 | 0.496 / 0.526 |
+//! | as now (5 more rounds) | – | 62–72 | 68–124 | 0.365 / 0.421 |
+//! | the cost pass writes the copy (no sizes needed: each task takes blocks of 128 nodes from one array) (5) | – | 101–112 | 55–63 | 0.409 / 0.448 |
+//!
+//! The order does what was promised (cost pass −45 %, emission −15–20 %),
+//! but every copy writes ≈ 100 MB the process has not touched, and a page
+//! fault here costs ≈ 3.3 µs (`perf stat`, `render info`: 85.7 k faults, 0.28 s
+//! of system time, against 97.5 k and 97.8 k with the first and last variant):
+//! ≈ 80 ms of CPU for the copy's pages, more than the walks save. What could
+//! still pay is a copy into memory already faulted in (PLOC's two cluster
+//! buffers, 64 MB, hold 32-byte nodes: a pair per cache line), not tried.
+//! Kept instead, the same tree (hit files byte-identical on the sphere and the
+//! bunny, primary and random; Cornell box `path` and `direct` images
+//! bit-identical): [`ploc`] frees the boxes before its second cluster buffer,
+//! which then takes their pages (85.7 k → 80.9 k faults), and writes the parent
+//! links during its merges, so that the reinsertion does not compute them
+//! (reinsertion 73 → 64 ms, PLOC 136 → 141 ms, medians of 6); the converter's
+//! 16 MB decision table is initialised in parallel (4.4–5.9 → 0.4–2.8 ms);
+//! and the conversion's walks prefetch both cache lines of the pairs they
+//! read next (`convert.rs`: cost pass median 45 → 41 ms). `render info`, old
+//! and new binaries alternating, 10 rounds at load 1.6–1.8 before the
+//! prefetches: build best 0.296 → 0.295 s, median 0.358 → 0.346 s; with them,
+//! 20 rounds at load 1.5–1.9: best 0.228 → 0.213 s, median 0.260 → 0.238 s,
+//! the new binary faster in 18 of the 20 pairs (median difference −15 ms);
+//! 20 more minutes later, the machine slower again: best 0.250 → 0.246 s,
+//! median 0.347 → 0.333 s, faster in 17 of 20 (−19 ms); page faults
+//! 86.4 k → 80.9 k (`perf stat -r 5`). The machine drifted between a 0.24 s
+//! and a 0.40 s state within minutes, so `tools/peers/build_vs_embree.py`,
+//! which runs one binary's builds as a block, did not separate the two
+//! (`--mode warm`, 6 rounds, four blocks alternating old and new: new
+//! 0.372 / 0.400 and 0.346 / 0.368 s, old 0.264 / 0.312 and 0.292 / 0.331 s,
+//! with Embree's 0.167–0.252 / 0.271–0.373 s in the same blocks; `--mode
+//! cold`: new 0.247 / 0.271 against Embree's 0.231 / 0.245, old 0.242 / 0.291
+//! against 0.202 / 0.233, the old binary's block partly overlapping another
+//! measurement). Only alternating single builds see the 5 %.
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
@@ -365,9 +415,10 @@ fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bv
         match (config.sort_precision, which) {
             // obvhs' tree, node for node, with every pass parallel.
             (SortPrecision::U64, Ploc::Ours) => ploc::build(
-                &aabbs,
+                aabbs,
                 config.ploc_search_distance,
                 config.search_depth_threshold,
+                config.reinsertion_batch_ratio > 0.0,
             ),
             _ => PlocBuilder::with_capacity(triangles.len()).build(
                 config.ploc_search_distance,
