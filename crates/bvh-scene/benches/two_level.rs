@@ -640,8 +640,7 @@ fn benches(c: &mut Criterion) {
             let ulps = (p - t).abs() / (f32::EPSILON / 2.0 * world_max);
             worst_abs = worst_abs.max(ulps);
             // The part of the error the derivation bounds: along the normal.
-            let cos =
-                project_hit.map_or(1.0, |h| h.geometric_normal.dot(ray.direction).abs());
+            let cos = project_hit.map_or(1.0, |h| h.geometric_normal.dot(ray.direction).abs());
             worst_normal = worst_normal.max(ulps * cos);
         }
         if !(same_t(p, f, world_max) && same_t(p, t, world_max)) {
