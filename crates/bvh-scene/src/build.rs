@@ -179,9 +179,9 @@
 //!
 //! 2026-12-24, the BVH2's order and fresh memory (sphere, 2 threads, phases
 //! with temporary `Instant`s, alternating rounds; the machine was slower
-//! than in the lead's quiet minutes, which measured 0.24 s: read the rows
-//! against each other). Another branch found the conversion at 52 instead of
-//! 89 ms on a BVH2 in depth-first order (a node's two children adjacent, then
+//! than in its quiet minutes, which measured 0.24 s: read the rows against
+//! each other). The binned-SAH builder of branch `binned` showed the
+//! conversion at 52 instead of 89 ms on a BVH2 in depth-first order (a node's two children adjacent, then
 //! the left subtree, then the right). Three ways of handing the conversion
 //! the reinserted tree in that order were built and measured; each gave the
 //! same wide BVH (the last one: `render rays` hit files byte-identical on the

@@ -430,7 +430,9 @@ fn merge(
                     pairs[p + 1] = right.node();
                     let first = pair_end - pairs.len() + p;
                     for (id, child) in [(first, &left), (first + 1, &right)] {
-                        if let (false, Some(c)) = (parents.is_empty(), child.children()) {
+                        if !parents.is_empty()
+                            && let Some(c) = child.children()
+                        {
                             parents[c].store(id as u32, Ordering::Relaxed);
                             parents[c + 1].store(id as u32, Ordering::Relaxed);
                         }

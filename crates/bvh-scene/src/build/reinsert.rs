@@ -29,10 +29,11 @@
 //!
 //! Measured (sphere-1m, 2 threads, load ~5): parent links 15 ms (obvhs'
 //! parallel `init_parents`; since 2026-12-24 our PLOC writes them during its
-//! merges, and `init_parents_if_uninit` finds them there), candidates 9 ms (most of it `rdst`), searches
-//! 63–72 ms, sort of the moves 1 ms, applying them 2 ms (serial). Tried and
-//! dropped: running the passes on a 32-byte copy of the nodes with each pair
-//! of siblings in one cache line (the search is a tree walk). Copying the
+//! merges, and `init_parents_if_uninit` finds them there), candidates 9 ms
+//! (most of it `rdst`), searches 63–72 ms, sort of the moves 1 ms, applying
+//! them 2 ms (serial). Tried and dropped: running the passes on a 32-byte
+//! copy of the nodes with each pair of siblings in one cache line (the search
+//! is a tree walk). Copying the
 //! nodes in and out cost 70 + 30 ms at load 5 (fresh pages), more than the
 //! searches gained. On the way: with the primitive count and first index as
 //! raw bits in the boxes' w lanes (as `ploc.rs`' clusters, where the same
