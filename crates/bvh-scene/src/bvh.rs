@@ -177,9 +177,14 @@ pub(crate) struct NodeRay {
 impl NodeRay {
     pub(crate) fn new(ray: &Ray) -> Self {
         let (o, inv) = (ray.origin.to_array(), ray.inv_direction.to_array());
-        // Bit a: d_a < 0, from one lane-wise comparison (three scalar ones
-        // with flag moves cost 9 instructions per ray).
-        let neg = ray.direction.cmplt(glam::Vec3A::ZERO).bitmask() as usize;
+        // Bit a: (1/d)_a < 0, from one lane-wise comparison (three scalar ones
+        // with flag moves cost 9 instructions per ray). The sign of the
+        // inverse the slabs are scaled by, not of d: they differ for d_a =
+        // −0.0, whose inverse is −2²³ (`finite_ray`, obvhs' `safe_inverse`),
+        // and the test `d < 0` then picked the far plane as the near one and
+        // inverted that axis' slab (the ray missed every box around its
+        // origin: `signed_zero_directions_hit`).
+        let neg = ray.inv_direction.cmplt(glam::Vec3A::ZERO).bitmask() as usize;
         NodeRay {
             inv,
             o_inv: [o[0] * inv[0], o[1] * inv[1], o[2] * inv[2]],
@@ -1139,5 +1144,67 @@ mod tests {
             hits > tested / 10 && hits < tested * 9 / 10,
             "{hits} hits of {tested}"
         );
+    }
+    /// Axis-parallel rays whose zero components are `+0.0` or `-0.0`: the near
+    /// plane of each axis must follow the sign of the inverse direction the
+    /// slab test multiplies by (`finite_ray`/obvhs give `1/(-0.0)` as
+    /// `-2²³`), else the slab of a zero axis is inverted and the ray misses
+    /// every box around its origin (e.g. a shadow ray toward a light straight
+    /// overhead, `-(0, -1, 0)` = `(-0, 1, -0)`). Every ray here starts above
+    /// the grid of quads at z = 0.3 and points straight down or up at it.
+    #[test]
+    fn signed_zero_directions_hit() {
+        let tris = triangles();
+        let (Accel::Wide(mut bvh), prims, _, _) =
+            Accel::build(&tris, BuildPreset::Medium, BvhLayout::Cwbvh)
+        else {
+            panic!("the CWBVH layout builds a wide BVH");
+        };
+        let slots: Vec<SoaTriangle> = prims
+            .iter()
+            .map(|&p| {
+                let t = &tris[p as usize];
+                SoaTriangle::new([t.v0, t.v1, t.v2])
+            })
+            .collect();
+        let mut isas = vec![Isa::Portable];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            isas.push(Isa::Avx);
+        }
+        let mut rng = Rng(11);
+        let mut checked = 0;
+        for k in 0..400 {
+            // Off the grid lines (no ties), within the grid.
+            let (x, y) = (rng.next() * 1.8 - 0.9, rng.next() * 1.8 - 0.9);
+            let (sx, sy) = (
+                if k & 1 == 0 { 0.0 } else { -0.0 },
+                if k & 2 == 0 { 0.0 } else { -0.0 },
+            );
+            let (z, dz) = if k & 4 == 0 { (1.7, -1.0) } else { (-1.7, 1.0) };
+            let ray = Ray::new(vec3a(x, y, z), vec3a(sx, sy, dz), 0.0, f32::INFINITY);
+            let sheared = ShearedRay::new(&ray);
+            let scan = (0..slots.len())
+                .map(|s| sheared.intersect(&slots[s], ray.tmax))
+                .filter(|t| t.is_finite())
+                .fold(f32::INFINITY, f32::min);
+            // The grid is 1.4 (down) or 2.0 (up) in front of every ray; the
+            // soup may be nearer.
+            assert!(scan <= 2.01, "ray {k}: the scan found no hit ({scan})");
+            for &isa in &isas {
+                bvh.isa = isa;
+                let mut p = Scalar(&sheared, &slots);
+                let closest = bvh.closest(&ray, &mut p).map(|(_, t)| t.to_bits());
+                assert_eq!(
+                    closest,
+                    Some(scan.to_bits()),
+                    "ray {k} ({:?}): {isa:?} closest-hit",
+                    ray.direction
+                );
+                assert!(bvh.any(&ray, &mut p), "ray {k}: {isa:?} any-hit");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 400);
     }
 }

@@ -29,6 +29,10 @@ struct Query {
 
 /// Half the rays aim at a random point of a random triangle (so most hit), half
 /// are uniform in position and direction; origins in the bounds grown by 20 %.
+/// Every 16th ray is instead axis-parallel, aimed at a triangle's point along
+/// ±x, ±y or ±z, its two zero components `+0.0` or `−0.0` at random (a `−0.0`
+/// once inverted the node test's slab on that axis: every box around the
+/// origin was missed).
 fn make_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Query> {
     let mut rng = Rng::new(seed);
     let lo = Vec3::from(scene.bounds.min);
@@ -42,6 +46,26 @@ fn make_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Query> {
                 rng.range(lo.y, hi.y),
                 rng.range(lo.z, hi.z),
             );
+            if i % 16 == 15 {
+                let [a, b, c] = scene.triangle(rng.below(scene.triangle_count()) as u32);
+                let (u, v) = (rng.f32() * 0.5, rng.f32() * 0.5);
+                let target = a + (b - a) * u + (c - a) * v;
+                let axis = rng.below(3);
+                let sign = if rng.f32() < 0.5 { -1.0 } else { 1.0 };
+                let mut d = [0.0f32; 3].map(|_| if rng.f32() < 0.5 { -0.0 } else { 0.0 });
+                d[axis] = sign;
+                let d = Vec3::from(d);
+                let dist = ext[axis] * rng.range(0.05, 1.2);
+                return Query {
+                    ray: Ray::new(
+                        Vec3A::from(target - d * dist),
+                        Vec3A::from(d),
+                        0.0,
+                        f32::INFINITY,
+                    ),
+                    t_max: dist * rng.range(0.5, 2.0),
+                };
+            }
             let (d, dist) = if i % 2 == 0 {
                 let [a, b, c] = scene.triangle(rng.below(scene.triangle_count()) as u32);
                 let (mut u, mut v) = (rng.f32(), rng.f32());
