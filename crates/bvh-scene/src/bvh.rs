@@ -1062,32 +1062,38 @@ mod tests {
         tris
     }
 
-    /// Every node-test implementation gives bit-identical closest hits and
-    /// any-hit answers (the image must not depend on the CPU's vector width),
-    /// and the wide traversal agrees with a scan of all slots.
-    #[test]
-    fn node_tests_agree_bit_for_bit() {
+    /// The wide BVH of [`triangles`], each slot's triangle from the input (the
+    /// oracle's own copy), and the node tests this CPU can run.
+    fn fixture() -> (WideBvh, Vec<SoaTriangle>, Vec<Isa>) {
         let tris = triangles();
-        let (Accel::Wide(mut bvh), prims, _, _) =
+        let (Accel::Wide(bvh), prims, _, _) =
             Accel::build(&tris, BuildPreset::Medium, BvhLayout::Cwbvh)
         else {
             panic!("the CWBVH layout builds a wide BVH");
         };
-        // Each slot's triangle, from the input (the oracle's own copy).
-        let slots: Vec<SoaTriangle> = prims
+        let slots = prims
             .iter()
             .map(|&p| {
                 let t = &tris[p as usize];
                 SoaTriangle::new([t.v0, t.v1, t.v2])
             })
             .collect();
-        // Leaves of 4 (a full packet) are among those traversed.
-        assert!(bvh.leaves.packets.iter().any(|p| p.count == 4));
         let mut isas = vec![Isa::Portable];
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx") {
             isas.push(Isa::Avx);
         }
+        (bvh, slots, isas)
+    }
+
+    /// Every node-test implementation gives bit-identical closest hits and
+    /// any-hit answers (the image must not depend on the CPU's vector width),
+    /// and the wide traversal agrees with a scan of all slots.
+    #[test]
+    fn node_tests_agree_bit_for_bit() {
+        let (mut bvh, slots, isas) = fixture();
+        // Leaves of 4 (a full packet) are among those traversed.
+        assert!(bvh.leaves.packets.iter().any(|p| p.count == 4));
         let mut rng = Rng(7);
         let (mut hits, mut tested) = (0, 0);
         for k in 0..20_000 {
@@ -1154,24 +1160,7 @@ mod tests {
     /// the grid of quads at z = 0.3 and points straight down or up at it.
     #[test]
     fn signed_zero_directions_hit() {
-        let tris = triangles();
-        let (Accel::Wide(mut bvh), prims, _, _) =
-            Accel::build(&tris, BuildPreset::Medium, BvhLayout::Cwbvh)
-        else {
-            panic!("the CWBVH layout builds a wide BVH");
-        };
-        let slots: Vec<SoaTriangle> = prims
-            .iter()
-            .map(|&p| {
-                let t = &tris[p as usize];
-                SoaTriangle::new([t.v0, t.v1, t.v2])
-            })
-            .collect();
-        let mut isas = vec![Isa::Portable];
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            isas.push(Isa::Avx);
-        }
+        let (mut bvh, slots, isas) = fixture();
         let mut rng = Rng(11);
         let mut checked = 0;
         for k in 0..400 {
