@@ -200,8 +200,84 @@ pub(crate) trait NodeTest {
     /// The ray's constants in this implementation's registers (broadcast once
     /// per ray, not per node).
     type Ray: Copy;
+    /// `true` when [`NodeTest::order`] is the branch-free child ordering the
+    /// closest-hit traversal should take (instead of its per-count branches
+    /// and insertion sort over [`NodeTest::test`]'s result).
+    ///
+    /// An experiment, measured against those branches (callgrind
+    /// `--branch-sim=yes`, one thread; bunny random rays with `--walk
+    /// single`, 262,144 rays; Cornell box path tracing, 16 spp at 64², 65,536
+    /// samples): the ordering removes the mispredicts of the child count
+    /// (`rest == 0`, the 2-child test, the insertion sort: 0.77 M on bunny),
+    /// but the prefetch of each child pushed is still a loop over the mask,
+    /// whose exit mispredicts as the count did (0.62 M + 0.2 M in
+    /// `prefetch`'s kind test). Totals: bunny 3.24 → 2.98 M mispredicts,
+    /// 429 → 494 M instructions; Cornell 1.74 → 1.48 M, 380 → 397 M.
+    /// Without the prefetch, 1.88 M mispredicts on bunny, but 13 % slower on
+    /// the 10⁶-triangle sphere (1.33 → 1.15 M random rays/s, medians) and
+    /// slower on bunny; a branch-free prefetch of all eight children (their
+    /// addresses by kind in AVX2 lanes, four lines each) 564 M instructions
+    /// and slower; of the two nearest only, no faster. Any-hit queries
+    /// keep the branches: ordered, Cornell had 1.77 M mispredicts and 409 M
+    /// instructions. Wall-clock results are in the commit that added this.
+    const ORDERS: bool = false;
     fn prepare(ray: &NodeRay) -> Self::Ray;
     fn test(node: &WideNode, ray: &Self::Ray, tmax: f32) -> (u32, [f32; 8]);
+
+    /// [`NodeTest::test`], then the children hit written to `block` nearest
+    /// last: `block[..n]` (n = the mask's popcount) in decreasing
+    /// [`order_key`], the rest unspecified; returns the mask and the child of
+    /// `block[n - 1]` (the nearest; meaningless when the mask is 0). This
+    /// scalar version is the reference the vector ones are tested against.
+    #[inline(always)]
+    fn order(
+        node: &WideNode,
+        ray: &Self::Ray,
+        tmax: f32,
+        block: &mut [MaybeUninit<Entry>; 8],
+    ) -> (u32, ChildRef) {
+        order_scalar::<Self>(node, ray, tmax, block)
+    }
+}
+
+/// [`NodeTest::order`] over [`NodeTest::test`]'s result, in scalar code (the
+/// reference of the vector versions).
+#[inline(always)]
+fn order_scalar<T: NodeTest + ?Sized>(
+    node: &WideNode,
+    ray: &T::Ray,
+    tmax: f32,
+    block: &mut [MaybeUninit<Entry>; 8],
+) -> (u32, ChildRef) {
+    let (mask, near) = T::test(node, ray, tmax);
+    let mut keys = [0u32; 8];
+    for (c, k) in keys.iter_mut().enumerate() {
+        if mask & (1 << c) != 0 {
+            *k = order_key(near[c], c);
+        }
+    }
+    keys.sort_unstable_by(|a, b| b.cmp(a));
+    for (b, &k) in block.iter_mut().zip(&keys) {
+        let c = k as usize & 7;
+        b.write(Entry {
+            child: node.children[c],
+            t: near[c],
+        });
+    }
+    let n = mask.count_ones() as usize;
+    (mask, node.children[keys[n.max(1) - 1] as usize & 7])
+}
+
+/// The sort key of child `c` entered at distance `t`: the bits of `t` (for
+/// t ≥ 0 they order as the floats do) with the child's index in the low three
+/// (Embree's `traverseClosestHitAVX512VL8`, kernels/bvh/bvh_traverser1.h:
+/// `(asInt(tNear) & 0xfffffff8) | step`). Distances within 8 ulps order by
+/// child index, negative ones (a ray with tmin < 0) as farthest: the visit
+/// order only, the stack entries keep the exact distance, and the closest hit
+/// is the least (t, slot) whatever the order.
+#[inline(always)]
+fn order_key(t: f32, c: usize) -> u32 {
+    (t.to_bits() & !7) | c as u32
 }
 
 /// Two 4-wide halves with glam's `Vec4` (SSE2 on x86-64, NEON on aarch64).
@@ -283,6 +359,127 @@ impl NodeTest for Avx {
     }
 }
 
+/// [`Avx`] with the children ordered branch-free ([`NodeTest::order`]) in
+/// AVX2's integer lanes, chosen at run time when the CPU has AVX2.
+#[cfg(target_arch = "x86_64")]
+struct Avx2;
+
+#[cfg(target_arch = "x86_64")]
+impl NodeTest for Avx2 {
+    type Ray = AvxRay;
+    const ORDERS: bool = true;
+
+    #[inline(always)]
+    fn prepare(ray: &NodeRay) -> AvxRay {
+        Avx::prepare(ray)
+    }
+
+    #[inline(always)]
+    fn test(node: &WideNode, ray: &AvxRay, tmax: f32) -> (u32, [f32; 8]) {
+        Avx::test(node, ray, tmax)
+    }
+
+    #[inline(always)]
+    fn order(
+        node: &WideNode,
+        ray: &AvxRay,
+        tmax: f32,
+        block: &mut [MaybeUninit<Entry>; 8],
+    ) -> (u32, ChildRef) {
+        // SAFETY: `Avx2` is only used by `run_avx2`, which is only called
+        // after `is_x86_feature_detected!("avx2")` (see `Isa::detect`).
+        unsafe { avx2_order(node, ray, tmax, block) }
+    }
+}
+
+/// Sorts the eight u32 lanes of `v` in decreasing order: Batcher's bitonic
+/// sorting network (Batcher 1968, "Sorting networks and their
+/// applications"), in its form without direction changes (each merge first
+/// compares lane i with lane 2^k − 1 − i of its block, then half-cleans): 6
+/// layers of one shuffle, a min, a max and a blend, 24 instructions and no
+/// branch; only the full reversal of layer 4 crosses the 128-bit halves.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn sort8_desc(v: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    // One layer: lane i and its partner p(i) (`partner`); the lower lane
+    // of each pair keeps the larger key, the upper one (bits of `UPPER`) the
+    // smaller.
+    macro_rules! layer {
+        ($v:expr, $partner:expr, $upper:literal) => {{
+            let (v, p) = ($v, $partner);
+            _mm256_blend_epi32::<$upper>(_mm256_max_epu32(v, p), _mm256_min_epu32(v, p))
+        }};
+    }
+    let swap1 = |v| _mm256_shuffle_epi32::<0b10_11_00_01>(v);
+    let v = layer!(v, swap1(v), 0b1010_1010);
+    let v = layer!(v, _mm256_shuffle_epi32::<0b00_01_10_11>(v), 0b1100_1100);
+    let v = layer!(v, swap1(v), 0b1010_1010);
+    let reverse = _mm256_setr_epi32(7, 6, 5, 4, 3, 2, 1, 0);
+    let v = layer!(v, _mm256_permutevar8x32_epi32(v, reverse), 0b1111_0000);
+    let v = layer!(v, _mm256_shuffle_epi32::<0b01_00_11_10>(v), 0b1100_1100);
+    layer!(v, swap1(v), 0b1010_1010)
+}
+
+/// [`NodeTest::order`] in AVX2 registers: the keys of [`order_key`] (0 for
+/// the children missed, below every key hit but a child 0 at t = +0, whose
+/// key is the same 0 and decodes to the same entry), sorted by
+/// [`sort8_desc`]; the entries are gathered by the keys' low three bits with
+/// two lane permutes and written as one 64-byte block. The nearest child
+/// comes from a separate three-step horizontal minimum (the missed children
+/// as u32::MAX), not from the sorted block, so that the next node's load
+/// waits on 3 layers rather than on 6 and a store-to-load forward.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn avx2_order(
+    node: &WideNode,
+    ray: &AvxRay,
+    tmax: f32,
+    block: &mut [MaybeUninit<Entry>; 8],
+) -> (u32, ChildRef) {
+    use std::arch::x86_64::*;
+    const { assert!(size_of::<Entry>() == 8 && align_of::<WideNode>() >= 32) };
+    // SAFETY: AVX2 is available (the caller's contract); the load reads the
+    // 32 bytes of `node.children` (at offset 192 of a 32-byte-aligned node),
+    // the two stores the 64 bytes of `block` (eight 8-byte entries, `child`
+    // then `t`, `repr(C)`).
+    unsafe {
+        let (hit, t0) = avx_node_lanes(node, ray, tmax);
+        let mask = _mm256_movemask_ps(hit) as u32;
+        let hit = _mm256_castps_si256(hit);
+        let index = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let key = _mm256_or_si256(
+            _mm256_and_si256(_mm256_castps_si256(t0), _mm256_set1_epi32(!7)),
+            index,
+        );
+        // The nearest: the least key, the missed children's lanes all ones.
+        let m = _mm256_or_si256(key, _mm256_xor_si256(hit, _mm256_set1_epi32(-1)));
+        let m = _mm256_min_epu32(m, _mm256_shuffle_epi32::<0b10_11_00_01>(m));
+        let m = _mm256_min_epu32(m, _mm256_shuffle_epi32::<0b01_00_11_10>(m));
+        let m = _mm256_min_epu32(m, _mm256_permute2x128_si256::<1>(m, m));
+        let nearest = node.children[_mm256_cvtsi256_si32(m) as usize & 7];
+        let sorted = sort8_desc(_mm256_and_si256(key, hit));
+        let from = _mm256_and_si256(sorted, _mm256_set1_epi32(7));
+        let children = _mm256_load_si256(node.children.as_ptr().cast::<__m256i>());
+        let c = _mm256_permutevar8x32_epi32(children, from);
+        let t = _mm256_castps_si256(_mm256_permutevar8x32_ps(t0, from));
+        // (child, t) pairs: entries 0, 1, 4, 5 and 2, 3, 6, 7.
+        let (lo, hi) = (_mm256_unpacklo_epi32(c, t), _mm256_unpackhi_epi32(c, t));
+        let out = block.as_mut_ptr().cast::<__m256i>();
+        _mm256_storeu_si256(out, _mm256_permute2x128_si256::<0x20>(lo, hi));
+        _mm256_storeu_si256(out.add(1), _mm256_permute2x128_si256::<0x31>(lo, hi));
+        (mask, nearest)
+    }
+}
+
 /// [`NodeTest`] in AVX registers.
 ///
 /// # Safety
@@ -345,15 +542,39 @@ enum Isa {
     Portable,
     #[cfg(target_arch = "x86_64")]
     Avx,
+    /// [`Avx`]'s node test, the children ordered branch-free ([`Avx2`]).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
 }
 
 impl Isa {
     fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            return Isa::Avx;
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+            if std::arch::is_x86_feature_detected!("avx") {
+                return Isa::Avx;
+            }
         }
         Isa::Portable
+    }
+
+    /// The tiers this CPU runs (for the tests).
+    #[cfg(test)]
+    fn supported() -> Vec<Isa> {
+        let mut isas = vec![Isa::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx") {
+                isas.push(Isa::Avx);
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                isas.push(Isa::Avx2);
+            }
+        }
+        isas
     }
 }
 
@@ -440,15 +661,20 @@ pub(crate) fn prefetch<T>(x: &T) {
     let _ = x;
 }
 
-/// A traversal stack entry: a child and its entry distance.
+/// A traversal stack entry: a child and its entry distance (`repr(C)`: the
+/// AVX2 ordering writes eight as one 64-byte block, child then distance).
 #[derive(Clone, Copy)]
+#[repr(C)]
 pub(crate) struct Entry {
     child: ChildRef,
     t: f32,
 }
 
 /// Entries of the on-stack traversal stack. Each inner node visited pushes at
-/// most 7 entries more than it pops, so a tree of depth D needs at most 7·D + 1;
+/// most 7 entries more than it pops, so a tree of depth D needs at most 7·D + 1
+/// (also for [`NodeTest::order`]'s 8-entry block: at a node of level d the
+/// stack holds at most 7 entries per ancestor, 7·(d − 1), and the block ends
+/// at 7·d + 1);
 /// deeper trees (depth > 26: never seen from the builder) use a heap stack.
 pub(crate) const STACK: usize = 184;
 
@@ -484,6 +710,9 @@ impl WideBvh {
             // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx => unsafe { self.run_avx(Query::Closest, ray, p) },
+            // SAFETY: `Isa::Avx2` is only detected on CPUs with AVX2.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { self.run_avx2(Query::Closest, ray, p) },
             Isa::Portable => self.run::<Portable, P>(Query::Closest, ray, p),
         };
         found.map(|f| (f.slot, f.t))
@@ -496,6 +725,9 @@ impl WideBvh {
             // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx => unsafe { self.run_avx(Query::Any, ray, p) }.is_some(),
+            // SAFETY: `Isa::Avx2` is only detected on CPUs with AVX2.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { self.run_avx2(Query::Any, ray, p) }.is_some(),
             Isa::Portable => self.run::<Portable, P>(Query::Any, ray, p).is_some(),
         }
     }
@@ -506,6 +738,14 @@ impl WideBvh {
     #[target_feature(enable = "avx")]
     unsafe fn run_avx<P: Primitives>(&self, query: Query, ray: &Ray, p: &mut P) -> Option<Found> {
         self.run::<Avx, P>(query, ray, p)
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(all(test, target_arch = "x86_64"))]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2<P: Primitives>(&self, query: Query, ray: &Ray, p: &mut P) -> Option<Found> {
+        self.run::<Avx2, P>(query, ray, p)
     }
 
     /// A traversal with node test `T`: the closest hit, or the first hit found
@@ -597,7 +837,29 @@ impl WideBvh {
         f: &mut P,
         stack: &mut [MaybeUninit<Entry>],
     ) -> bool {
-        if !w.current.is_leaf() {
+        if !w.current.is_leaf() && T::ORDERS && query == Query::Closest {
+            let node = &self.nodes[w.current.0 as usize];
+            let Some(block) = stack[w.sp..].first_chunk_mut::<8>() else {
+                unreachable!("stack_len = 7·depth + 1 leaves room for a block");
+            };
+            let (mask, nearest) = T::order(node, node_ray, w.tmax, block);
+            if mask != 0 {
+                // Each child hit prefetched (the nearest too: it is found
+                // while the block is sorted). A loop over the mask, so this
+                // is where the child count still costs mispredicts;
+                // branch-free alternatives measured slower (see
+                // `NodeTest::ORDERS`).
+                let mut m = mask;
+                while m != 0 {
+                    let c = m.trailing_zeros() as usize & 7;
+                    m &= m - 1;
+                    self.prefetch(node.children[c]);
+                }
+                w.sp += mask.count_ones() as usize - 1;
+                w.current = nearest;
+                return true;
+            }
+        } else if !w.current.is_leaf() {
             let node = &self.nodes[w.current.0 as usize];
             let (mask, near) = T::test(node, node_ray, w.tmax);
             if mask != 0 {
@@ -902,6 +1164,9 @@ impl Accel {
             // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
             #[cfg(target_arch = "x86_64")]
             Accel::Wide(b) if b.isa == Isa::Avx => unsafe { run_avx(self, job) },
+            // SAFETY: `Isa::Avx2` is only detected on CPUs with AVX2.
+            #[cfg(target_arch = "x86_64")]
+            Accel::Wide(b) if b.isa == Isa::Avx2 => unsafe { run_avx2(self, job) },
             _ => run_portable(self, job),
         }
     }
@@ -960,6 +1225,16 @@ fn run_portable<J: Job>(accel: &Accel, job: J) -> J::Output {
 #[target_feature(enable = "avx")]
 unsafe fn run_avx<J: Job>(accel: &Accel, job: J) -> J::Output {
     job.run::<Avx>(accel)
+}
+
+/// [`Job::run`] compiled with AVX2 enabled.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_avx2<J: Job>(accel: &Accel, job: J) -> J::Output {
+    job.run::<Avx2>(accel)
 }
 
 #[cfg(test)]
@@ -1057,6 +1332,104 @@ mod tests {
         tris
     }
 
+    /// The bitonic network sorts every 0/1 vector (so, by the 0–1 principle,
+    /// every vector: Knuth, TAOCP vol. 3, §5.3.4) and random ones with ties.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sort8_desc_sorts() {
+        use std::arch::x86_64::{__m256i, _mm256_loadu_si256, _mm256_storeu_si256};
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let sort = |v: [u32; 8]| {
+            let mut out = [0u32; 8];
+            // SAFETY: AVX2 was detected; unaligned loads and stores of local arrays.
+            unsafe {
+                let s = sort8_desc(_mm256_loadu_si256(v.as_ptr().cast::<__m256i>()));
+                _mm256_storeu_si256(out.as_mut_ptr().cast::<__m256i>(), s);
+            }
+            out
+        };
+        let mut rng = Rng(3);
+        let vectors = (0..256u32)
+            .map(|bits| std::array::from_fn(|i| bits >> i & 1))
+            .chain((0..10_000).map(|k| {
+                // Few distinct values every other vector: ties.
+                let range = if k % 2 == 0 { 4.0 } else { 4e9 };
+                std::array::from_fn(|_| (rng.next() * range) as u32)
+            }));
+        for v in vectors {
+            let mut expected = v;
+            expected.sort_unstable_by(|a, b| b.cmp(a));
+            assert_eq!(sort(v), expected, "{v:?}");
+        }
+    }
+
+    /// `Avx2::order` writes the same block (children and distances, bit for
+    /// bit) and names the same nearest child as the scalar reference, on
+    /// every node of a BVH against random rays.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_order_matches_scalar() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let (Accel::Wide(bvh), ..) =
+            Accel::build(&triangles(), BuildPreset::Medium, BvhLayout::Cwbvh)
+        else {
+            panic!("the CWBVH layout builds a wide BVH");
+        };
+        let mut rng = Rng(11);
+        let (mut counts, mut entries) = ([0usize; 9], 0);
+        for k in 0..500 {
+            let o = rng.point() * 1.5;
+            let Some(d) = (rng.point() - o).try_normalize() else {
+                continue;
+            };
+            // Some rays start at t = 0 inside boxes: entry distance +0.
+            let tmin = if k % 5 == 0 { 0.0 } else { rng.next() * 0.1 };
+            let ray = Ray::new(o, d, tmin, f32::INFINITY);
+            let r = Avx2::prepare(&NodeRay::new(&ray));
+            let tmax = if k % 3 == 0 { 0.8 } else { f32::INFINITY };
+            for node in &bvh.nodes {
+                let mut a = [const { MaybeUninit::<Entry>::uninit() }; 8];
+                let mut b = [const { MaybeUninit::<Entry>::uninit() }; 8];
+                let (mask, nearest) = Avx2::order(node, &r, tmax, &mut a);
+                let (mask_ref, nearest_ref) = order_scalar::<Avx2>(node, &r, tmax, &mut b);
+                assert_eq!(mask, mask_ref);
+                let n = mask.count_ones() as usize;
+                counts[n] += 1;
+                if n == 0 {
+                    continue;
+                }
+                assert_eq!(nearest, nearest_ref);
+                // SAFETY: both wrote all eight entries.
+                let bits = |e: &MaybeUninit<Entry>| {
+                    let e = unsafe { e.assume_init() };
+                    (e.child, e.t.to_bits())
+                };
+                let (a, b): (Vec<_>, Vec<_>) = (
+                    a[..n].iter().map(bits).collect(),
+                    b[..n].iter().map(bits).collect(),
+                );
+                assert_eq!(a, b);
+                // The nearest is the block's last entry, and every entry
+                // is a child hit.
+                assert_eq!(a[n - 1].0, nearest);
+                assert!(
+                    a.iter()
+                        .all(|e| (0..8).any(|c| mask & (1 << c) != 0 && node.children[c] == e.0))
+                );
+                entries += n;
+            }
+        }
+        // Every child count occurs.
+        assert!(
+            counts.iter().all(|&c| c > 0),
+            "{counts:?}, {entries} entries"
+        );
+    }
+
     /// Every node-test implementation gives bit-identical closest hits and
     /// any-hit answers (the image must not depend on the CPU's vector width),
     /// and the wide traversal agrees with a scan of all slots.
@@ -1078,11 +1451,7 @@ mod tests {
             .collect();
         // Leaves of 4 (a full packet) are among those traversed.
         assert!(bvh.leaves.packets.iter().any(|p| p.count == 4));
-        let mut isas = vec![Isa::Portable];
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            isas.push(Isa::Avx);
-        }
+        let isas = Isa::supported();
         let mut rng = Rng(7);
         let (mut hits, mut tested) = (0, 0);
         for k in 0..20_000 {

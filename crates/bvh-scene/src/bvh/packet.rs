@@ -311,7 +311,7 @@ impl WideBvh {
     /// `true` when this BVH traces packets (the CPU has AVX); otherwise the
     /// callers trace ray by ray.
     pub(crate) fn has_packets(&self) -> bool {
-        matches!(self.isa, Isa::Avx)
+        matches!(self.isa, Isa::Avx | Isa::Avx2)
     }
 
     /// Runs `job` compiled with AVX, or returns `None` when the CPU has no AVX.
@@ -319,7 +319,7 @@ impl WideBvh {
         if !self.has_packets() {
             return None;
         }
-        // SAFETY: `Isa::Avx` is only detected on CPUs with AVX.
+        // SAFETY: `Isa::Avx` and `Isa::Avx2` are only detected on CPUs with AVX.
         Some(unsafe { run_packet_avx(self, job) })
     }
 
