@@ -219,7 +219,16 @@ pub(crate) trait NodeTest {
     /// addresses by kind in AVX2 lanes, four lines each) 564 M instructions
     /// and slower; of the two nearest only, no faster. Any-hit queries
     /// keep the branches: ordered, Cornell had 1.77 M mispredicts and 409 M
-    /// instructions. Wall-clock results are in the commit that added this.
+    /// instructions. Wall clock against the branches (alternating binaries,
+    /// medians of 5–7 pairs on a 2-core machine shared with other builds,
+    /// run-to-run noise ±10 %): bunny camera rays, one ray at a time, 10 %
+    /// slower in all four runs (1 thread 9.69 → 8.71 and 9.64 → 8.69 M
+    /// rays/s; 2 threads 18.05 → 17.38, 10.12 → 8.87); bunny random rays
+    /// 3.53 → 3.53 and 3.28 → 3.03 (1 thread), 6.69 → 6.91 and 3.73 → 3.68
+    /// (2); sphere random 1.24 → 1.34, 1.13 → 1.21, 1.23 → 1.24; Cornell path
+    /// tracing 2.31 → 2.31 and 1.43 → 1.38 M samples/s. No gain found beyond
+    /// the noise, a loss on coherent rays (where the branches predict well
+    /// and the ordering's ~50 instructions per node are pure cost).
     const ORDERS: bool = false;
     fn prepare(ray: &NodeRay) -> Self::Ray;
     fn test(node: &WideNode, ray: &Self::Ray, tmax: f32) -> (u32, [f32; 8]);
