@@ -220,15 +220,23 @@ pub(crate) trait NodeTest {
     /// and slower; of the two nearest only, no faster. Any-hit queries
     /// keep the branches: ordered, Cornell had 1.77 M mispredicts and 409 M
     /// instructions. Wall clock against the branches (alternating binaries,
-    /// medians of 5–7 pairs on a 2-core machine shared with other builds,
-    /// run-to-run noise ±10 %): bunny camera rays, one ray at a time, 10 %
-    /// slower in all four runs (1 thread 9.69 → 8.71 and 9.64 → 8.69 M
-    /// rays/s; 2 threads 18.05 → 17.38, 10.12 → 8.87); bunny random rays
-    /// 3.53 → 3.53 and 3.28 → 3.03 (1 thread), 6.69 → 6.91 and 3.73 → 3.68
-    /// (2); sphere random 1.24 → 1.34, 1.13 → 1.21, 1.23 → 1.24; Cornell path
-    /// tracing 2.31 → 2.31 and 1.43 → 1.38 M samples/s. No gain found beyond
-    /// the noise, a loss on coherent rays (where the branches predict well
-    /// and the ordering's ~50 instructions per node are pure cost).
+    /// medians of 4–7 pairs on a 2-core machine shared with other builds;
+    /// the packet walk, unchanged, varied by up to ±20 % between rounds):
+    /// - interleaved walks (`auto`'s choice for incoherent rays in scenes of
+    ///   ≥ 4 MiB) gain: bunny random rays 4.49 → 5.28 M rays/s, sphere
+    ///   random 1.94 → 2.27 (1 thread), 2.15 → 2.82 (`auto`, 2 threads):
+    ///   alternating four walks, the branches' history no longer predicts
+    ///   them; bunny random with `auto`: 2.90 → 3.70, 3.23 → 3.71 (1
+    ///   thread), 6.56 → 7.96, 3.36 → 4.96 (2);
+    /// - single walks of random rays: sphere 1.24 → 1.34, 1.13 → 1.21,
+    ///   1.23 → 1.24, 1.10 → 1.22; bunny 3.53 → 3.53, 3.28 → 3.03;
+    /// - single walks of camera rays lose, 4 rounds of 4 (bunny 9.69 →
+    ///   8.71, 9.64 → 8.69; 2 threads 18.05 → 17.38, 10.12 → 8.87; sphere
+    ///   9.17 → 6.93): there the branches predict well and the ordering's
+    ///   ~50 instructions per node are pure cost (`auto` sends such rays to
+    ///   the packet walk);
+    /// - Cornell path tracing (64 spp, 256², 2 threads): 2.31 → 2.31 and
+    ///   1.43 → 1.38 M samples/s.
     const ORDERS: bool = false;
     fn prepare(ray: &NodeRay) -> Self::Ray;
     fn test(node: &WideNode, ray: &Self::Ray, tmax: f32) -> (u32, [f32; 8]);
