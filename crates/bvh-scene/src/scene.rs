@@ -1167,6 +1167,7 @@ struct Walkers<R> {
 
 impl Job for IntersectStream<'_> {
     type Output = ();
+    const INTERLEAVED: bool = true;
 
     #[inline(always)]
     fn run<T: NodeTest>(self, accel: &Accel) {
