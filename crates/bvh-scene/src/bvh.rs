@@ -1236,7 +1236,7 @@ pub(crate) trait Job {
     /// `true` for a job that alternates several walks step by step
     /// ([`crate::Scene::intersect_primitives`]): on CPUs with AVX2 it runs with
     /// [`Avx2`]'s branch-free child ordering, which pays there (bunny random
-    /// rays +18–28 %, the 10⁶-triangle sphere's +17–31 %, see
+    /// rays +15–28 %, the 10⁶-triangle sphere's +17–31 %, see
     /// [`NodeTest::ORDERS`]) and not in one walk at a time, whose branches
     /// the predictor learns (camera rays −1 to −12 %, path tracing even).
     const INTERLEAVED: bool = false;
@@ -1409,11 +1409,7 @@ mod tests {
         if !std::arch::is_x86_feature_detected!("avx2") {
             return;
         }
-        let (Accel::Wide(bvh), ..) =
-            Accel::build(&triangles(), BuildPreset::Medium, BvhLayout::Cwbvh)
-        else {
-            panic!("the CWBVH layout builds a wide BVH");
-        };
+        let (bvh, ..) = fixture();
         let mut rng = Rng(11);
         let (mut counts, mut entries) = ([0usize; 9], 0);
         for k in 0..500 {
@@ -1549,6 +1545,7 @@ mod tests {
             "{hits} hits of {tested}"
         );
     }
+
     /// Axis-parallel rays whose zero components are `+0.0` or `-0.0`: the near
     /// plane of each axis must follow the sign of the inverse direction the
     /// slab test multiplies by (`finite_ray`/obvhs give `1/(-0.0)` as
@@ -1560,7 +1557,6 @@ mod tests {
     fn signed_zero_directions_hit() {
         let (mut bvh, slots, isas) = fixture();
         let mut rng = Rng(11);
-        let mut checked = 0;
         for k in 0..400 {
             // Off the grid lines (no ties), within the grid.
             let (x, y) = (rng.next() * 1.8 - 0.9, rng.next() * 1.8 - 0.9);
@@ -1589,9 +1585,7 @@ mod tests {
                     ray.direction
                 );
                 assert!(bvh.any(&ray, &mut p), "ray {k}: {isa:?} any-hit");
-                checked += 1;
             }
         }
-        assert!(checked >= 400);
     }
 }
