@@ -99,7 +99,16 @@
 //! random +5 %; but coherent rays lose 17–20 % (+22 % instructions: the walks'
 //! state lives in memory) and so do rays into a scene that fits in cache
 //! (Cornell box random −25 %), which is why `render rays --walk auto`
-//! interleaves only incoherent chunks of large scenes. [`Scene::intersect_packet`],
+//! interleaves only incoherent chunks of large scenes. On CPUs with AVX2 the
+//! interleaved walks order each node's children without branches (2026-12-25,
+//! the `Avx2` tier in `bvh.rs`: with four walks alternating, the per-count
+//! branches went unpredictable, 8.5 simulated mispredicts a bunny random
+//! ray): bunny random rays with `--walk auto` 3.37 → 4.24 M rays/s on 1 thread,
+//! 5.40 → 6.51 on 2 (medians of 7 alternating pairs, AMD EPYC); Cornell box
+//! random rays still lose interleaved (15.6–15.9 against 17–19 M single).
+//! Also tried (branch `qnode`, measured, not merged): 128-byte nodes with
+//! 16-bit child planes on a per-node grid: −20 % L1 misses on the bunny's
+//! random rays but +25 % instructions (the decode), camera rays −10 to −18 %. [`Scene::intersect_packet`],
 //! [`Scene::intersect_primitive_packet`] (`render rays`' camera rays: sphere
 //! +13 %, 9.1–9.4 → 10.5–10.7 M rays/s, 1 thread) and
 //! [`Scene::occluded_packet`] walk up to [`PACKET_LANES`] = 8 rays as one
