@@ -290,6 +290,9 @@ use crate::BuildPreset;
 
 mod ploc;
 mod reinsert;
+mod tree;
+
+use tree::Tree;
 
 pub(crate) use convert::{Child, Wide};
 
@@ -361,32 +364,34 @@ enum Reinsert {
 }
 
 /// Reinsertion of `bvh` at batch ratio `ratio` with obvhs' ratio sequence.
-fn reinsert_with(bvh: &mut Bvh2, ratio: f32, which: Reinsert) {
+fn reinsert_with(bvh: &mut Tree, ratio: f32, which: Reinsert) {
     match which {
         Reinsert::Ours => reinsert::optimize(bvh, ratio),
         #[cfg(test)]
         Reinsert::Obvhs => {
-            obvhs::bvh2::reinsertion::ReinsertionOptimizer::default().run(bvh, ratio, None)
+            let mut theirs = bvh.to_obvhs();
+            obvhs::bvh2::reinsertion::ReinsertionOptimizer::default().run(&mut theirs, ratio, None);
+            *bvh = Tree::from_obvhs(&theirs);
         }
     }
 }
 
 /// PLOC + reinsertion: the binary tree both layouts start from.
-fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Bvh2 {
+fn ploc_bvh2(triangles: &[Triangle], config: &BvhBuildParams) -> Tree {
     ploc_bvh2_with(triangles, config, Ploc::Ours)
 }
 
-fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bvh2 {
+fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Tree {
     let mut bvh2 = ploc_only(triangles, config, which);
     reinsert_with(&mut bvh2, config.reinsertion_batch_ratio, Reinsert::Ours);
     bvh2
 }
 
 /// The PLOC tree (with pre-splits if `config` asks), before reinsertion.
-fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bvh2 {
+fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Tree {
     let mut aabbs: Vec<Aabb> = triangles.par_iter().map(Triangle::aabb).collect();
     let pad = box_padding(&aabbs);
-    let mut bvh2 = if config.pre_split {
+    if config.pre_split {
         let (mut largest_half_area, mut avg_area) = (0.0f32, 0.0f32);
         for aabb in &aabbs {
             let half_area = aabb.half_area();
@@ -403,13 +408,13 @@ fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bv
             largest_half_area,
         );
         pad_all(&mut aabbs, pad);
-        PlocBuilder::with_capacity(aabbs.len()).build(
+        Tree::from_obvhs(&PlocBuilder::with_capacity(aabbs.len()).build(
             config.ploc_search_distance,
             &aabbs,
             indices,
             config.sort_precision,
             config.search_depth_threshold,
-        )
+        ))
     } else {
         pad_all(&mut aabbs, pad);
         match (config.sort_precision, which) {
@@ -420,17 +425,15 @@ fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Bv
                 config.search_depth_threshold,
                 config.reinsertion_batch_ratio > 0.0,
             ),
-            _ => PlocBuilder::with_capacity(triangles.len()).build(
+            _ => Tree::from_obvhs(&PlocBuilder::with_capacity(triangles.len()).build(
                 config.ploc_search_distance,
                 &aabbs,
                 (0..triangles.len() as u32).collect(),
                 config.sort_precision,
                 config.search_depth_threshold,
-            ),
+            )),
         }
-    };
-    bvh2.uses_spatial_splits = config.pre_split;
-    bvh2
+    }
 }
 
 /// The most primitives in a wide BVH leaf: one 4-wide packet (`Tri4`).
@@ -464,18 +467,25 @@ pub(crate) fn bvh2(triangles: &[Triangle], preset: BuildPreset) -> Bvh2 {
 
 fn bvh2_with(triangles: &[Triangle], preset: BuildPreset, which: Reinsert) -> Bvh2 {
     let config = params(preset);
-    let mut bvh2 = ploc_only(triangles, &config, Ploc::Ours);
-    reinsert_with(&mut bvh2, config.reinsertion_batch_ratio, which);
+    let mut tree = ploc_only(triangles, &config, Ploc::Ours);
+    reinsert_with(&mut tree, config.reinsertion_batch_ratio, which);
+    // obvhs' leaf collapser works on its own layout: this path (the binary
+    // layout, not the default) pays two copies of the tree for it.
+    let mut bvh2 = tree.to_obvhs();
+    drop(tree);
     collapse(
         &mut bvh2,
         config.max_prims_per_leaf.clamp(1, 255),
         config.collapse_traversal_cost,
     );
-    reinsert_with(
-        &mut bvh2,
-        config.reinsertion_batch_ratio * config.post_collapse_reinsertion_batch_ratio_multiplier,
-        which,
-    );
+    let ratio =
+        config.reinsertion_batch_ratio * config.post_collapse_reinsertion_batch_ratio_multiplier;
+    if ratio > 0.0 && !bvh2.nodes.is_empty() && !bvh2.nodes[0].is_leaf() {
+        let mut tree = Tree::from_obvhs(&bvh2);
+        reinsert_with(&mut tree, ratio, which);
+        bvh2 = tree.to_obvhs();
+    }
+    bvh2.uses_spatial_splits = config.pre_split;
     bvh2.nodes.shrink_to_fit();
     bvh2
 }
@@ -624,7 +634,7 @@ mod tests {
                     );
                     exact_boxes_inside_quantized(&converted);
                     let ours = converted.cwbvh;
-                    let theirs = bvh2_to_cwbvh(&bvh2, max_prims, true, false);
+                    let theirs = bvh2_to_cwbvh(&bvh2.to_obvhs(), max_prims, true, false);
                     let what = format!("{} tris, {preset:?}, ≤ {max_prims}", tris.len());
                     assert_eq!(ours.nodes.len(), theirs.nodes.len(), "{what}");
                     assert!(ours.nodes == theirs.nodes, "{what}: nodes differ");
@@ -635,7 +645,7 @@ mod tests {
             }
         }
         let empty = cwbvh::bvh2_to_cwbvh(
-            &Bvh2::default(),
+            &Tree::default(),
             3,
             convert::LeafCost::PACKET,
             Emission::Wide,
@@ -866,8 +876,10 @@ mod ploc_tests {
         let one = pool(1).install(|| wide_with(&tris, BuildPreset::Medium, Ploc::Ours));
         let three = pool(3).install(|| wide_with(&tris, BuildPreset::Medium, Ploc::Ours));
         same(&one, &three, "1 vs 3 threads");
-        let bvh2_one = pool(1).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)));
-        let bvh2_three = pool(3).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)));
+        let bvh2_one =
+            pool(1).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)).to_obvhs());
+        let bvh2_three =
+            pool(3).install(|| ploc_bvh2(&tris, &params(BuildPreset::Medium)).to_obvhs());
         assert_eq!(bvh2_one.nodes.len(), bvh2_three.nodes.len());
         for (a, b) in bvh2_one.nodes.iter().zip(&bvh2_three.nodes) {
             assert_eq!(

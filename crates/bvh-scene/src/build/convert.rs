@@ -25,14 +25,11 @@ use std::sync::{
 };
 
 use glam::Vec3A;
-use obvhs::{
-    aabb::Aabb,
-    bvh2::{Bvh2, node::Bvh2Node},
-    triangle::Triangle,
-};
+use obvhs::{aabb::Aabb, triangle::Triangle};
 use rayon::iter::{IntoParallelIterator, ParallelExtend, ParallelIterator};
 
 use super::MAX_LEAF;
+use super::tree::{Node, Tree};
 use crate::{
     bvh::{WideNode, advise_huge_pages, prefetch},
     triangle::{Single, SoaTriangle, Tri4},
@@ -41,18 +38,14 @@ use crate::{
 #[cfg(test)]
 pub(super) mod cwbvh;
 
-/// Starts loading the pair of nodes at `first`, `first + 1`: 96 bytes over
-/// two or three cache lines (48-byte nodes at odd indices), where one
-/// prefetch of `nodes[first]` loaded only the first line. Measured on the
-/// sphere (2 threads, 8 alternating rounds, same binary): the cost pass
-/// 40.2–55.2 (median 45.2) → 37.1–57.0 (41.1) ms, faster in 7 rounds of 8;
-/// the emission, with the same change at its two prefetches, 40.6–61.6 →
-/// 45.7–57.5 ms, the median of the differences −2.4 ms (faster in 6 of 8).
+/// Starts loading the pair of nodes at `first`, `first + 1`: one 64-byte
+/// line (`tree.rs`). With obvhs' 48-byte nodes the pair took two or three
+/// lines and a prefetch of each (measured on the sphere then, 2 threads, 8
+/// alternating rounds: the cost pass median 45.2 → 41.1 ms with the second
+/// and third prefetch, the emission −2.4 ms).
 #[inline(always)]
-fn prefetch_pair(nodes: &[Bvh2Node], first: usize) {
+fn prefetch_pair(nodes: &[Node], first: usize) {
     prefetch(&nodes[first]);
-    prefetch(&nodes[first].first_index);
-    prefetch(&nodes[first + 1].first_index);
 }
 
 const LEAF: u8 = 0;
@@ -211,7 +204,7 @@ struct Cost {
 }
 
 struct Converter<'a> {
-    nodes: &'a [Bvh2Node],
+    nodes: &'a [Node],
     primitive_indices: &'a [u32],
     /// 7 decisions per BVH2 node, one byte each. Atomics only so that the
     /// parallel recursion can write disjoint entries safely (relaxed: the
@@ -225,12 +218,12 @@ struct Converter<'a> {
 }
 
 impl<'a> Converter<'a> {
-    fn new(bvh2: &'a Bvh2, max_prims: u32, leaf_cost: LeafCost) -> Self {
+    fn new(bvh2: &'a Tree, max_prims: u32, leaf_cost: LeafCost) -> Self {
         Converter {
-            nodes: &bvh2.nodes,
+            nodes: bvh2.nodes(),
             primitive_indices: &bvh2.primitive_indices,
             // In parallel: 16 MB for 10⁶ triangles, 4–6 ms on one thread.
-            decisions: (0..bvh2.nodes.len())
+            decisions: (0..bvh2.nodes().len())
                 .into_par_iter()
                 .map(|_| AtomicU64::new(0))
                 .collect(),
@@ -263,24 +256,24 @@ impl<'a> Converter<'a> {
         if node.is_leaf() {
             // All seven decisions LEAF (= 0): the stored zero already says so.
             self.decisions[id].store(0, Ordering::Relaxed);
-            let leaf = Counts::leaf(node.prim_count);
+            let leaf = Counts::leaf(node.prim_count());
             let as_node = Counts::NODE + leaf;
             self.record(
                 id,
                 depth,
                 Subtree {
                     counts: as_node,
-                    prims: node.prim_count,
+                    prims: node.prim_count(),
                 },
             );
             return Cost {
-                costs: [half_area * self.leaf_cost.of(node.prim_count); 7],
+                costs: [half_area * self.leaf_cost.of(node.prim_count()); 7],
                 counts: [leaf; 7],
                 as_node,
-                prims: node.prim_count,
+                prims: node.prim_count(),
             };
         }
-        let l = node.first_index as usize;
+        let l = node.first_index() as usize;
         let (a, b) = (&self.nodes[l], &self.nodes[l + 1]);
         if a.is_leaf() && b.is_leaf() && depth + 1 >= PAR_DEPTH {
             return self.cost_of_leaf_pair(id, depth, half_area, a, b);
@@ -289,7 +282,7 @@ impl<'a> Converter<'a> {
         // left subtree, by which time it has arrived.
         for c in &self.nodes[l..l + 2] {
             if !c.is_leaf() {
-                prefetch_pair(self.nodes, c.first_index as usize);
+                prefetch_pair(self.nodes, c.first_index() as usize);
             }
         }
         let (lc, rc) = if depth < PAR_DEPTH {
@@ -369,18 +362,11 @@ impl<'a> Converter<'a> {
     /// 1 thread, `render info`): the cost pass fell from 561 M to 384 M
     /// instructions (its calls from 2.1 M to 1.2 M).
     #[inline(always)]
-    fn cost_of_leaf_pair(
-        &self,
-        id: usize,
-        depth: u32,
-        half_area: f32,
-        a: &Bvh2Node,
-        b: &Bvh2Node,
-    ) -> Cost {
-        let (kl, kr) = (Counts::leaf(a.prim_count), Counts::leaf(b.prim_count));
-        let c = a.aabb().half_area() * self.leaf_cost.of(a.prim_count)
-            + b.aabb().half_area() * self.leaf_cost.of(b.prim_count);
-        let n = a.prim_count + b.prim_count;
+    fn cost_of_leaf_pair(&self, id: usize, depth: u32, half_area: f32, a: &Node, b: &Node) -> Cost {
+        let (kl, kr) = (Counts::leaf(a.prim_count()), Counts::leaf(b.prim_count()));
+        let c = a.aabb().half_area() * self.leaf_cost.of(a.prim_count())
+            + b.aabb().half_area() * self.leaf_cost.of(b.prim_count());
+        let n = a.prim_count() + b.prim_count();
         let cost_leaf = if n <= self.max_prims {
             half_area * self.leaf_cost.of(n)
         } else {
@@ -449,8 +435,8 @@ impl<'a> Converter<'a> {
         }
         let d = self.decision(id, i);
         for (child, slot) in [
-            (node.first_index as usize, slot(left(d))),
-            (node.first_index as usize + 1, slot(right(d))),
+            (node.first_index() as usize, slot(left(d))),
+            (node.first_index() as usize + 1, slot(right(d))),
         ] {
             if kind(self.decision(child, slot)) == DISTRIBUTE {
                 self.children(child, children, count, slot);
@@ -465,13 +451,13 @@ impl<'a> Converter<'a> {
     fn primitives(&self, id: usize, f: &mut impl FnMut(u32)) {
         let node = &self.nodes[id];
         if node.is_leaf() {
-            let first = node.first_index as usize;
-            for &p in &self.primitive_indices[first..first + node.prim_count as usize] {
+            let first = node.first_index() as usize;
+            for &p in &self.primitive_indices[first..first + node.prim_count() as usize] {
                 f(p);
             }
         } else {
-            self.primitives(node.first_index as usize, f);
-            self.primitives(node.first_index as usize + 1, f);
+            self.primitives(node.first_index() as usize, f);
+            self.primitives(node.first_index() as usize + 1, f);
         }
     }
 
@@ -484,13 +470,13 @@ impl<'a> Converter<'a> {
 /// The wide BVH of `bvh2` over `triangles` (indexed by its primitives), leaves
 /// of at most `max_prims` (≤ [`MAX_LEAF`]) triangles.
 pub(super) fn bvh2_to_wide(
-    bvh2: &Bvh2,
+    bvh2: &Tree,
     triangles: &[Triangle],
     max_prims: u32,
     leaf_cost: LeafCost,
 ) -> Wide {
     debug_assert!((1..=MAX_LEAF).contains(&max_prims));
-    if bvh2.nodes.is_empty() {
+    if bvh2.nodes().is_empty() {
         return Wide {
             nodes: Vec::new(),
             singles: Vec::new(),
@@ -642,7 +628,7 @@ impl Emitter<'_> {
         for &c in children {
             let node = &conv.nodes[c as usize];
             if !node.is_leaf() && !conv.is_inner(c) {
-                prefetch_pair(conv.nodes, node.first_index as usize);
+                prefetch_pair(conv.nodes, node.first_index() as usize);
             }
         }
         // The inner children, contiguous, then their subtrees.
@@ -652,7 +638,7 @@ impl Emitter<'_> {
         let mut inner = [0usize; 8];
         let mut k = 0;
         for (i, &c) in children.iter().enumerate() {
-            boxes[i] = *conv.nodes[c as usize].aabb();
+            boxes[i] = conv.nodes[c as usize].aabb();
             refs[i] = if conv.is_inner(c) {
                 inner[k] = c as usize;
                 k += 1;
@@ -690,7 +676,7 @@ impl Emitter<'_> {
             // Each inner child's children and their decisions, read when
             // that child is emitted: after its elder siblings' subtrees.
             for &c in inner {
-                let first = conv.nodes[c].first_index as usize;
+                let first = conv.nodes[c].first_index() as usize;
                 prefetch_pair(conv.nodes, first);
                 prefetch(&conv.decisions[first]);
             }

@@ -8,7 +8,8 @@
 //!
 //! The output is the tree obvhs' `PlocBuilder::build` makes from the same boxes
 //! with identity indices, node for node (the test `matches_obvhs_ploc` checks
-//! it), so its reinsertion optimizer and our CWBVH conversion read it unchanged:
+//! it), in the 32-byte nodes of [`super::tree`] (a sibling pair per cache
+//! line) that the reinsertion and the wide conversion read:
 //! `2n − 1` nodes, the root at 0, the two children of an inner node adjacent at
 //! `first_index` and `first_index + 1` after their parent (pairs allocated from
 //! the end of the array down, in merge order), leaves of one primitive whose
@@ -38,11 +39,12 @@ use std::{
     sync::atomic::{AtomicU32, Ordering},
 };
 
+use super::tree::{Node, Tree};
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3A, Vec4};
 use obvhs::{
     aabb::Aabb,
-    bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node},
+    bvh2::DEFAULT_MAX_STACK_DEPTH,
     ploc::{PlocSearchDistance, morton::morton_encode_u64_unorm},
 };
 use rayon::{
@@ -111,12 +113,14 @@ impl Cluster {
         (self.min.w.to_bits() >> HEIGHT_SHIFT) as u8
     }
 
-    /// The node, its box rebuilt lane by lane (no payload bits in its w lanes).
+    /// The node (the height dropped from the count word).
     #[inline(always)]
-    fn node(&self) -> Bvh2Node {
-        let (a, b) = (self.min, self.max);
-        let aabb = Aabb::new(Vec3A::new(a.x, a.y, a.z), Vec3A::new(b.x, b.y, b.z));
-        Bvh2Node::new(aabb, a.w.to_bits() & PRIM_COUNT_MASK, b.w.to_bits())
+    fn node(&self) -> Node {
+        Node::new(
+            &self.aabb(),
+            self.min.w.to_bits() & PRIM_COUNT_MASK,
+            self.max.w.to_bits(),
+        )
     }
 }
 
@@ -146,7 +150,7 @@ pub(crate) fn build(
     distance: PlocSearchDistance,
     threshold: usize,
     parents: bool,
-) -> Bvh2 {
+) -> Tree {
     match distance {
         PlocSearchDistance::Minimum => build_with::<1>(aabbs, threshold, parents),
         PlocSearchDistance::VeryLow => build_with::<2>(aabbs, threshold, parents),
@@ -157,9 +161,9 @@ pub(crate) fn build(
     }
 }
 
-fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: bool) -> Bvh2 {
+fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: bool) -> Tree {
     let n = aabbs.len();
-    let mut bvh = Bvh2::zeroed(n);
+    let mut bvh = Tree::zeroed(n);
     if n == 0 {
         return bvh;
     }
@@ -201,7 +205,7 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
     // written), the reinsertion's `init_parents_if_uninit` then has nothing to
     // do.
     let parents: Vec<AtomicU32> = if with_parents {
-        (0..bvh.nodes.len())
+        (0..bvh.nodes().len())
             .into_par_iter()
             .map(|_| AtomicU32::new(0))
             .collect()
@@ -212,7 +216,7 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
     let mut count = n;
     // The pairs of children are allocated from the end down: the next pair
     // goes to `insert − 2`, `insert − 1`.
-    let mut insert = bvh.nodes.len();
+    let mut insert = bvh.nodes().len();
     let mut depth = 0;
     while count > 1 {
         let clusters = &current[..count];
@@ -225,7 +229,7 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
             clusters,
             &best[..count],
             &mut next[..count],
-            &mut bvh.nodes[..insert],
+            &mut bvh.nodes_mut()[..insert],
             &parents,
         );
         if merges == 0 {
@@ -239,7 +243,7 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
                 clusters,
                 &best[..count],
                 &mut next[..count],
-                &mut bvh.nodes[..insert],
+                &mut bvh.nodes_mut()[..insert],
                 &parents,
             );
         }
@@ -249,12 +253,11 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
         depth += 1;
     }
     debug_assert_eq!(insert, 1);
-    bvh.nodes[0] = current[0].node();
+    bvh.nodes_mut()[0] = current[0].node();
     if with_parents {
         bvh.parents = parents.into_iter().map(AtomicU32::into_inner).collect();
     }
     bvh.max_depth = max_depth(current[0].height(), depth);
-    bvh.children_are_ordered_after_parents = true;
     bvh
 }
 
@@ -381,7 +384,7 @@ fn merge(
     clusters: &[Cluster],
     best: &[i8],
     next: &mut [Cluster],
-    nodes: &mut [Bvh2Node],
+    nodes: &mut [Node],
     parents: &[AtomicU32],
 ) -> usize {
     let count = clusters.len();
@@ -454,6 +457,8 @@ pub(super) mod tests {
     use obvhs::ploc::{PlocBuilder, SortPrecision};
     use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
+    use obvhs::bvh2::{Bvh2, node::Bvh2Node};
+
     use super::*;
     use crate::build::tests::mesh;
 
@@ -521,7 +526,7 @@ pub(super) mod tests {
                 (PlocSearchDistance::Low, 5),
                 (PlocSearchDistance::Medium, 3),
             ] {
-                let ours = build(aabbs.clone(), distance, threshold, true);
+                let ours = build(aabbs.clone(), distance, threshold, true).to_obvhs();
                 let indices = (0..aabbs.len() as u32).collect();
                 let theirs = PlocBuilder::with_capacity(aabbs.len()).build(
                     distance,
@@ -548,15 +553,11 @@ pub(super) mod tests {
                     DEFAULT_MAX_STACK_DEPTH.max(levels(&ours)),
                     "{what}"
                 );
-                assert_eq!(
-                    ours.children_are_ordered_after_parents,
-                    theirs.children_are_ordered_after_parents
-                );
             }
         }
         assert!(
             build(Vec::new(), PlocSearchDistance::Low, 5, true)
-                .nodes
+                .nodes()
                 .is_empty()
         );
     }
@@ -572,7 +573,7 @@ pub(super) mod tests {
             (boxes(40, 500), PlocSearchDistance::Medium, 3),
             (boxes(0, 2), PlocSearchDistance::Minimum, 0),
         ] {
-            let bvh = build(aabbs.clone(), distance, threshold, false);
+            let bvh = build(aabbs.clone(), distance, threshold, false).to_obvhs();
             let n = aabbs.len();
             assert_eq!(bvh.nodes.len(), 2 * n - 1);
             assert!(bvh.primitive_indices.iter().copied().eq(0..n as u32));
@@ -610,7 +611,7 @@ pub(super) mod tests {
     #[test]
     fn nan_boxes_terminate() {
         let nan = Aabb::new(Vec3A::splat(f32::NAN), Vec3A::splat(f32::NAN));
-        let bvh = build(vec![nan; 5], PlocSearchDistance::Low, 0, true);
+        let bvh = build(vec![nan; 5], PlocSearchDistance::Low, 0, true).to_obvhs();
         assert_eq!(bvh.nodes.len(), 9);
         let mut leaves: Vec<u32> = bvh
             .nodes

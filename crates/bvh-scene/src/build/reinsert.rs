@@ -31,11 +31,12 @@
 //! parallel `init_parents`; since 2026-12-24 our PLOC writes them during its
 //! merges, and `init_parents_if_uninit` finds them there), candidates 9 ms
 //! (most of it `rdst`), searches 63–72 ms, sort of the moves 1 ms, applying
-//! them 2 ms (serial). Tried and dropped: running the passes on a 32-byte
+//! them 2 ms (serial). Tried and dropped then: running the passes on a 32-byte
 //! copy of the nodes with each pair of siblings in one cache line (the search
 //! is a tree walk). Copying the
 //! nodes in and out cost 70 + 30 ms at load 5 (fresh pages), more than the
-//! searches gained. On the way: with the primitive count and first index as
+//! searches gained. Since 2026-12-25 PLOC writes that layout itself
+//! ([`super::tree`]: no copy), and the passes run on it. On the way: with the primitive count and first index as
 //! raw bits in the boxes' w lanes (as `ploc.rs`' clusters, where the same
 //! flip measured no faster: its cost arithmetic does not hit it), the searches ran
 //! 3.4× slower — the compiler computes the diagonals and half areas in all
@@ -45,7 +46,7 @@
 //! help, the compiler drops it as dead). Flipping bit 30 of the stored words
 //! (normal floats) removed it.
 
-use obvhs::bvh2::{Bvh2, node::Bvh2Node};
+use obvhs::bvh2::node::Bvh2Node;
 use rayon::{
     iter::{
         IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator,
@@ -55,27 +56,28 @@ use rayon::{
 };
 use rdst::{RadixKey, RadixSort};
 
+use super::tree::{Node, Tree};
+
 /// Reinsertion of `bvh` with batch ratio `batch_size_ratio` (the fraction of
 /// the nodes that are candidates in the first pass), obvhs'
 /// `ReinsertionOptimizer::default().run(bvh, batch_size_ratio, None)`.
-pub(crate) fn optimize(bvh: &mut Bvh2, batch_size_ratio: f32) {
-    if bvh.nodes.is_empty() || bvh.nodes[0].is_leaf() || batch_size_ratio <= 0.0 {
+pub(crate) fn optimize(bvh: &mut Tree, batch_size_ratio: f32) {
+    if bvh.nodes().is_empty() || bvh.nodes()[0].is_leaf() || batch_size_ratio <= 0.0 {
         return;
     }
     bvh.init_parents_if_uninit();
     let mut state = Passes {
         candidates: Vec::new(),
         reinsertions: Vec::new(),
-        touched: vec![false; bvh.nodes.len()],
+        touched: vec![false; bvh.nodes().len()],
         touched_ids: Vec::new(),
     };
-    bvh.children_are_ordered_after_parents = false;
     // obvhs' default ratio sequence: 1/1, 1/3, … 1/31 of the first batch,
     // "focusing more reinsertion time at the top of the bvh".
     for n in (1..32).step_by(2) {
         let ratio = 1.0 / n as f32;
-        let batch_size = (((bvh.nodes.len() as f32 * batch_size_ratio) * ratio) as usize).max(1);
-        let node_count = bvh.nodes.len().min(batch_size + 1);
+        let batch_size = (((bvh.nodes().len() as f32 * batch_size_ratio) * ratio) as usize).max(1);
+        let node_count = bvh.nodes().len().min(batch_size + 1);
         state.find_candidates(bvh, node_count);
         state.optimize_candidates(bvh, node_count - 1);
     }
@@ -95,9 +97,9 @@ impl Passes {
     /// The `node_count · 2 − 1` nodes after the root, largest half area first
     /// (obvhs: "takes the first node_count*2 nodes in the bvh and sorts them by
     /// their half area", instead of the paper's selection over all nodes).
-    fn find_candidates(&mut self, bvh: &Bvh2, node_count: usize) {
-        let end = bvh.nodes.len().min(node_count * 2);
-        bvh.nodes[1..end]
+    fn find_candidates(&mut self, bvh: &Tree, node_count: usize) {
+        let end = bvh.nodes().len().min(node_count * 2);
+        bvh.nodes()[1..end]
             .par_iter()
             .enumerate()
             .map(|(i, node)| Candidate {
@@ -110,7 +112,7 @@ impl Passes {
 
     /// Finds the best move of each of the first `count` candidates (in
     /// parallel) and applies them, best first, skipping conflicts.
-    fn optimize_candidates(&mut self, bvh: &mut Bvh2, count: usize) {
+    fn optimize_candidates(&mut self, bvh: &mut Tree, count: usize) {
         for &id in &self.touched_ids {
             self.touched[id as usize] = false;
         }
@@ -119,7 +121,7 @@ impl Passes {
         let capacity = stack_capacity(bvh.max_depth * 2);
         let candidates = &self.candidates[..count];
         self.reinsertions.resize(count, Reinsertion::default());
-        let (nodes, parents) = (&bvh.nodes[..], &bvh.parents[..]);
+        let (nodes, parents) = (bvh.nodes(), &bvh.parents[..]);
         self.reinsertions
             .par_iter_mut()
             .zip(candidates.par_iter())
@@ -148,7 +150,7 @@ impl Passes {
             let conflicts = [
                 to,
                 from,
-                Bvh2Node::get_sibling_id(from),
+                Node::sibling(from),
                 bvh.parents[to] as usize,
                 bvh.parents[from] as usize,
             ];
@@ -270,7 +272,7 @@ impl Stack {
 /// decrease so far, minus `SA(A)` (a lower bound of what any node below still
 /// costs), cannot beat the best found.
 fn find_reinsertion(
-    nodes: &[Bvh2Node],
+    nodes: &[Node],
     parents: &[u32],
     node_id: usize,
     stack: &mut Stack,
@@ -284,8 +286,8 @@ fn find_reinsertion(
     let node_area = aabb.half_area();
     let parent_id = parents[node_id] as usize;
     let mut area_diff = nodes[parent_id].aabb().half_area();
-    let mut sibling_id = Bvh2Node::get_sibling_id(node_id);
-    let mut pivot_bbox = *nodes[sibling_id].aabb();
+    let mut sibling_id = Node::sibling(node_id);
+    let mut pivot_bbox = nodes[sibling_id].aabb();
     let mut pivot_id = parent_id;
     stack.len = 0;
     loop {
@@ -295,7 +297,7 @@ fn find_reinsertion(
                 continue;
             }
             let dst = &nodes[top_sibling_id as usize];
-            let merged_area = dst.aabb().union(aabb).half_area();
+            let merged_area = dst.aabb().union(&aabb).half_area();
             let reinsert_area = top_area_diff - merged_area;
             if reinsert_area > best.area_diff {
                 best.to = top_sibling_id;
@@ -303,18 +305,18 @@ fn find_reinsertion(
             }
             if !dst.is_leaf() {
                 let child_area = reinsert_area + dst.aabb().half_area();
-                stack.push((child_area, dst.first_index));
-                stack.push((child_area, dst.first_index + 1));
+                stack.push((child_area, dst.first_index()));
+                stack.push((child_area, dst.first_index() + 1));
             }
         }
         if pivot_id != parent_id {
-            pivot_bbox = pivot_bbox.union(nodes[sibling_id].aabb());
+            pivot_bbox = pivot_bbox.union(&nodes[sibling_id].aabb());
             area_diff += nodes[pivot_id].aabb().half_area() - pivot_bbox.half_area();
         }
         if pivot_id == 0 {
             break;
         }
-        sibling_id = Bvh2Node::get_sibling_id(pivot_id);
+        sibling_id = Node::sibling(pivot_id);
         pivot_id = parents[pivot_id] as usize;
     }
     // Beside its own sibling or parent, the node would stay where it is.
@@ -328,55 +330,64 @@ fn find_reinsertion(
 /// sibling takes its parent's slot, `to` moves into the sibling's slot, and
 /// `to`'s slot becomes the new parent of the pair (`from`, old `to`); then the
 /// boxes are refitted up from both changed places.
-fn reinsert_node(bvh: &mut Bvh2, from: usize, to: usize) {
-    let sibling_id = Bvh2Node::get_sibling_id(from);
-    let parent_id = bvh.parents[from] as usize;
-    let sibling_node = bvh.nodes[sibling_id];
-    let dst_node = bvh.nodes[to];
+fn reinsert_node(bvh: &mut Tree, from: usize, to: usize) {
+    let sibling_id = Node::sibling(from);
+    let (nodes, parents) = bvh.split_mut();
+    let parent_id = parents[from] as usize;
+    let sibling_node = nodes[sibling_id];
+    let dst_node = nodes[to];
 
-    bvh.nodes[to].make_inner(Bvh2Node::get_left_sibling_id(from) as u32);
-    bvh.nodes[sibling_id] = dst_node;
-    bvh.nodes[parent_id] = sibling_node;
+    nodes[to].make_inner(Bvh2Node::get_left_sibling_id(from) as u32);
+    nodes[sibling_id] = dst_node;
+    nodes[parent_id] = sibling_node;
 
-    // The children (or primitives) of the two moved nodes learn where they went.
-    bvh.relink_node(&dst_node, sibling_id);
-    bvh.relink_node(&sibling_node, parent_id);
+    // The children of the two moved nodes learn where they went (obvhs'
+    // `relink_node`; our trees keep no primitive → node links for leaves).
+    for (node, id) in [(&dst_node, sibling_id), (&sibling_node, parent_id)] {
+        if !node.is_leaf() {
+            let first = node.first_index() as usize;
+            parents[first] = id as u32;
+            parents[first + 1] = id as u32;
+        }
+    }
 
-    bvh.parents[sibling_id] = to as u32;
-    bvh.parents[from] = to as u32;
-    refit_from(bvh, to);
-    refit_from(bvh, parent_id);
+    parents[sibling_id] = to as u32;
+    parents[from] = to as u32;
+    refit_from(nodes, parents, to);
+    refit_from(nodes, parents, parent_id);
 }
 
 /// Recomputes the boxes of `index` and its ancestors from their children,
 /// stopping at the second inner node whose box did not change (obvhs'
 /// `refit_from_fast` as built without debug assertions).
-fn refit_from(bvh: &mut Bvh2, mut index: usize) {
+fn refit_from(nodes: &mut [Node], parents: &[u32], mut index: usize) {
     let mut same_count = 0;
     loop {
-        let node = &bvh.nodes[index];
+        let node = nodes[index];
         if !node.is_leaf() {
-            let first = node.first_index as usize;
-            let new_aabb = bvh.nodes[first].aabb().union(bvh.nodes[first + 1].aabb());
-            let node = &mut bvh.nodes[index];
-            if node.aabb() == &new_aabb {
+            let first = node.first_index() as usize;
+            let new_aabb = nodes[first].aabb().union(&nodes[first + 1].aabb());
+            if node.aabb() == new_aabb {
                 same_count += 1;
                 if same_count == 2 {
                     return;
                 }
             }
-            node.set_aabb(new_aabb);
+            nodes[index].set_aabb(&new_aabb);
         }
         if index == 0 {
             break;
         }
-        index = bvh.parents[index] as usize;
+        index = parents[index] as usize;
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use obvhs::{bvh2::reinsertion::ReinsertionOptimizer, triangle::Triangle};
+    use obvhs::{
+        bvh2::{Bvh2, reinsertion::ReinsertionOptimizer},
+        triangle::Triangle,
+    };
 
     use super::*;
     use crate::BuildPreset;
@@ -424,10 +435,12 @@ mod tests {
         let mut moved = 0;
         for preset in [BuildPreset::Medium, BuildPreset::VerySlow] {
             let tree = ploc_only(tris, &params(preset), Ploc::Ours);
+            let before = tree.to_obvhs();
             for &ratio in ratios {
-                let (mut ours, mut theirs) = (tree.clone(), tree.clone());
+                let (mut ours, mut theirs) = (tree.clone(), tree.to_obvhs());
                 optimize(&mut ours, ratio);
                 ReinsertionOptimizer::default().run(&mut theirs, ratio, None);
+                let ours = ours.to_obvhs();
                 same(
                     &ours,
                     &theirs,
@@ -436,7 +449,7 @@ mod tests {
                 moved += ours
                     .nodes
                     .iter()
-                    .zip(&tree.nodes)
+                    .zip(&before.nodes)
                     .filter(|(a, b)| bits(a) != bits(b))
                     .count();
             }
@@ -472,11 +485,11 @@ mod tests {
     fn matches_obvhs_where_its_radix_sort_is_unstable() {
         let tris = mesh(230, 2000);
         let tree = ploc_only(&tris, &params(BuildPreset::Medium), Ploc::Ours);
-        assert!(tree.nodes.len() > 200_001);
-        let (mut ours, mut theirs) = (tree.clone(), tree);
+        assert!(tree.nodes().len() > 200_001);
+        let (mut ours, mut theirs) = (tree.clone(), tree.to_obvhs());
         optimize(&mut ours, 1.0);
         ReinsertionOptimizer::default().run(&mut theirs, 1.0, None);
-        same(&ours, &theirs, "mesh(230, 2000), ratio 1");
+        same(&ours.to_obvhs(), &theirs, "mesh(230, 2000), ratio 1");
     }
 
     /// 1, 2, 3 triangles, and 64 identical triangles (all boxes equal: every
@@ -503,24 +516,6 @@ mod tests {
         };
         let moved = matches_obvhs(&tris, &[0.02, 0.05, 0.1, 0.2], "bunny");
         assert!(moved > 10_000, "only {moved} nodes changed");
-    }
-
-    /// obvhs' `meta` words move with their nodes, and the primitive → node
-    /// links follow the leaves, when the BVH has them (ours have neither).
-    #[test]
-    fn matches_obvhs_with_meta_words_and_primitive_links() {
-        let tris = mesh(40, 500);
-        let mut tree = ploc_only(&tris, &params(BuildPreset::Medium), Ploc::Ours);
-        for (i, n) in tree.nodes.iter_mut().enumerate() {
-            (n.meta1, n.meta2) = (i as u32, !(i as u32));
-        }
-        tree.init_primitives_to_nodes_if_uninit();
-        for ratio in [0.05, 1.0] {
-            let (mut ours, mut theirs) = (tree.clone(), tree.clone());
-            optimize(&mut ours, ratio);
-            ReinsertionOptimizer::default().run(&mut theirs, ratio, None);
-            same(&ours, &theirs, &format!("meta words, ratio {ratio}"));
-        }
     }
 
     /// The array stack behaves as obvhs' `StackStack` (what `fast_stack!`

@@ -8,12 +8,11 @@
 use glam::{UVec3, Vec3A};
 use obvhs::{
     aabb::Aabb,
-    bvh2::Bvh2,
     cwbvh::{CwBvh, node::CwBvhNode},
 };
 use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
-use super::{Converter, INTERNAL, LeafCost, kind};
+use super::{Converter, INTERNAL, LeafCost, Tree, kind};
 
 /// Cost of a primitive relative to a node, as in obvhs.
 pub(crate) const PRIM_COST: f32 = 0.3;
@@ -74,12 +73,12 @@ pub(crate) enum Emission {
 }
 
 pub(crate) fn bvh2_to_cwbvh(
-    bvh2: &Bvh2,
+    bvh2: &Tree,
     max_prims_per_leaf: u32,
     leaf_cost: LeafCost,
     emission: Emission,
 ) -> Converted {
-    if bvh2.nodes.is_empty() {
+    if bvh2.nodes().is_empty() {
         return Converted {
             cwbvh: CwBvh::default(),
             children: Vec::new(),
@@ -96,9 +95,9 @@ pub(crate) fn bvh2_to_cwbvh(
         cwbvh: CwBvh {
             nodes: out.nodes,
             primitive_indices: out.prims,
-            total_aabb: *bvh2.nodes[0].aabb(),
+            total_aabb: *bvh2.nodes()[0].to_obvhs().aabb(),
             exact_node_aabbs: None,
-            uses_spatial_splits: bvh2.uses_spatial_splits,
+            uses_spatial_splits: false,
         },
         children: out.children,
     }
@@ -194,7 +193,7 @@ impl Emitter<'_> {
                 continue;
             }
             let child_aabb = conv.nodes[child as usize].aabb();
-            out.children[slot].boxes[i] = *child_aabb;
+            out.children[slot].boxes[i] = child_aabb;
             if let Some(rcp_e) = rcp_e {
                 let lo = ((child_aabb.min - aabb.min) * rcp_e)
                     .floor()
