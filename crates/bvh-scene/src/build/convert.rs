@@ -251,45 +251,112 @@ impl<'a> Converter<'a> {
     /// node split into 1…7 slots (index i = i + 1 slots), what it then
     /// emits, and its primitive count.
     fn cost(&self, id: usize, depth: u32) -> Cost {
+        if depth >= PAR_DEPTH {
+            return self.cost_serial(id);
+        }
         let node = &self.nodes[id];
         let half_area = node.aabb().half_area();
         if node.is_leaf() {
-            // All seven decisions LEAF (= 0): the stored zero already says so.
-            self.decisions[id].store(0, Ordering::Relaxed);
-            let leaf = Counts::leaf(node.prim_count());
-            let as_node = Counts::NODE + leaf;
-            self.record(
-                id,
-                depth,
-                Subtree {
-                    counts: as_node,
-                    prims: node.prim_count(),
-                },
-            );
-            return Cost {
-                costs: [half_area * self.leaf_cost.of(node.prim_count()); 7],
-                counts: [leaf; 7],
-                as_node,
-                prims: node.prim_count(),
-            };
+            return self.leaf_cost(id, depth, node, half_area);
         }
         let l = node.first_index() as usize;
         let (a, b) = (&self.nodes[l], &self.nodes[l + 1]);
         if a.is_leaf() && b.is_leaf() && depth + 1 >= PAR_DEPTH {
             return self.cost_of_leaf_pair(id, depth, half_area, a, b);
         }
-        // The grandchildren: the right pair is needed only after the whole
-        // left subtree, by which time it has arrived.
         for c in &self.nodes[l..l + 2] {
             if !c.is_leaf() {
                 prefetch_pair(self.nodes, c.first_index() as usize);
             }
         }
-        let (lc, rc) = if depth < PAR_DEPTH {
-            rayon::join(|| self.cost(l, depth + 1), || self.cost(l + 1, depth + 1))
-        } else {
-            (self.cost(l, depth + 1), self.cost(l + 1, depth + 1))
-        };
+        let (lc, rc) = rayon::join(|| self.cost(l, depth + 1), || self.cost(l + 1, depth + 1));
+        self.combine(id, depth, half_area, &lc, &rc)
+    }
+
+    /// [`Self::cost`] of a subtree below [`PAR_DEPTH`], on one thread, in two
+    /// sweeps instead of a depth-first recursion. A depth-first walk of the
+    /// BVH2 waits at every level for the next pair of children (the tree is
+    /// in PLOC's merge order, not in depth-first order; a prefetch can only
+    /// run one level ahead), about one cache miss per inner node, in series.
+    /// Here the first sweep lists the subtree breadth first, prefetching the
+    /// children of each node as it is listed, so that a whole level's misses
+    /// are in flight together; the second computes the costs in the reverse
+    /// of that order (children before parents), each node's from its
+    /// children's, exactly as the recursion does (same decisions, same
+    /// costs: `matches_obvhs_converter`).
+    fn cost_serial(&self, root: usize) -> Cost {
+        // (node, position of its first child in `order`: 0 for none). Below
+        // PAR_DEPTH a node of two leaves is costed in closed form: its
+        // children are not listed.
+        let mut order: Vec<(u32, u32)> = vec![(root as u32, 0)];
+        let mut i = 0;
+        while i < order.len() {
+            let node = &self.nodes[order[i].0 as usize];
+            if !node.is_leaf() {
+                let l = node.first_index() as usize;
+                let (a, b) = (&self.nodes[l], &self.nodes[l + 1]);
+                if !(a.is_leaf() && b.is_leaf()) {
+                    order[i].1 = order.len() as u32;
+                    order.push((l as u32, 0));
+                    order.push((l as u32 + 1, 0));
+                    for c in [a, b] {
+                        if !c.is_leaf() {
+                            prefetch_pair(self.nodes, c.first_index() as usize);
+                        }
+                    }
+                }
+            }
+            i += 1;
+        }
+        // The costs, pushed in reverse order: entry `k` of `order` at `n − 1 − k`.
+        let n = order.len();
+        let mut costs: Vec<Cost> = Vec::with_capacity(n);
+        for &(id, first) in order.iter().rev() {
+            let id = id as usize;
+            let node = &self.nodes[id];
+            let half_area = node.aabb().half_area();
+            let cost = if node.is_leaf() {
+                self.leaf_cost(id, PAR_DEPTH, node, half_area)
+            } else if first == 0 {
+                let l = node.first_index() as usize;
+                let (a, b) = (&self.nodes[l], &self.nodes[l + 1]);
+                self.cost_of_leaf_pair(id, PAR_DEPTH, half_area, a, b)
+            } else {
+                let first = first as usize;
+                let (lc, rc) = (&costs[n - 1 - first], &costs[n - 2 - first]);
+                self.combine(id, PAR_DEPTH, half_area, lc, rc)
+            };
+            costs.push(cost);
+        }
+        costs.swap_remove(n - 1)
+    }
+
+    /// [`Self::cost`] of a leaf.
+    #[inline(always)]
+    fn leaf_cost(&self, id: usize, depth: u32, node: &Node, half_area: f32) -> Cost {
+        // All seven decisions LEAF (= 0): the stored zero already says so.
+        self.decisions[id].store(0, Ordering::Relaxed);
+        let leaf = Counts::leaf(node.prim_count());
+        let as_node = Counts::NODE + leaf;
+        self.record(
+            id,
+            depth,
+            Subtree {
+                counts: as_node,
+                prims: node.prim_count(),
+            },
+        );
+        Cost {
+            costs: [half_area * self.leaf_cost.of(node.prim_count()); 7],
+            counts: [leaf; 7],
+            as_node,
+            prims: node.prim_count(),
+        }
+    }
+
+    /// [`Self::cost`] of an inner node from its children's.
+    #[inline(always)]
+    fn combine(&self, id: usize, depth: u32, half_area: f32, lc: &Cost, rc: &Cost) -> Cost {
         let n = lc.prims + rc.prims;
         let mut costs = [0.0f32; 7];
         let mut decisions = [0u8; 7];
@@ -598,6 +665,13 @@ impl<'a> Dest<'a> {
     }
 }
 
+/// The primitives of one leaf child, in order.
+#[derive(Clone, Copy, Default)]
+struct Prims {
+    ids: [u32; MAX_LEAF as usize],
+    n: usize,
+}
+
 /// The top-down pass.
 struct Emitter<'a> {
     conv: &'a Converter<'a>,
@@ -631,6 +705,22 @@ impl Emitter<'_> {
                 prefetch_pair(conv.nodes, node.first_index() as usize);
             }
         }
+        // The leaf children's primitives, all of them before any leaf is
+        // written, each triangle prefetched as its index is found: the soup
+        // is in the input's order, not the tree's, so these are up to 32
+        // cache misses, now in flight together.
+        let mut leaves = [Prims::default(); 8];
+        for (leaf, &c) in leaves.iter_mut().zip(children) {
+            if !conv.is_inner(c) {
+                conv.primitives(c as usize, &mut |p| {
+                    let t = &self.triangles[p as usize];
+                    prefetch(&t.v0);
+                    prefetch(&t.v2);
+                    leaf.ids[leaf.n] = p;
+                    leaf.n += 1;
+                });
+            }
+        }
         // The inner children, contiguous, then their subtrees.
         let block = dest.nodes.take(inner_count);
         let mut boxes = [Aabb::empty(); 8];
@@ -644,7 +734,7 @@ impl Emitter<'_> {
                 k += 1;
                 Child::Node((block.base + k - 1) as u32)
             } else {
-                self.leaf(c as usize, dest)
+                self.leaf(&leaves[i], dest)
             };
         }
         let node = WideNode::new(&boxes, &refs);
@@ -693,16 +783,11 @@ impl Emitter<'_> {
         (node, depth.unwrap_or(0) + 1)
     }
 
-    /// Emits the primitives under BVH2 node `id` as one leaf: their slots, and
-    /// a [`Single`] or a packet.
-    fn leaf(&self, id: usize, dest: &mut Dest<'_>) -> Child {
-        let mut prims = [0u32; MAX_LEAF as usize];
-        let mut n = 0;
-        self.conv.primitives(id, &mut |p| {
-            prims[n] = p;
-            n += 1;
-        });
-        let prims = &prims[..n];
+    /// Emits `prims` (the primitives under one BVH2 node) as one leaf: their
+    /// slots, and a [`Single`] or a packet.
+    fn leaf(&self, prims: &Prims, dest: &mut Dest<'_>) -> Child {
+        let n = prims.n;
+        let prims = &prims.ids[..n];
         let slots = dest.prims.take(n);
         slots.items.copy_from_slice(prims);
         let mut tris = [SoaTriangle::new([Vec3A::ZERO; 3]); MAX_LEAF as usize];
