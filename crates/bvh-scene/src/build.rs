@@ -325,10 +325,26 @@ pub(crate) fn params(preset: BuildPreset) -> BvhBuildParams {
 /// strictly inside every slab by more than the rounding error. Scale-aware: it
 /// grows with the coordinates, as the error does.
 fn box_padding(aabbs: &[Aabb]) -> f32 {
-    let bounds = aabbs
-        .par_iter()
-        .copied()
-        .reduce(Aabb::empty, |a, b| a.union(&b));
+    padding(
+        aabbs
+            .par_iter()
+            .copied()
+            .reduce(Aabb::empty, |a, b| a.union(&b)),
+    )
+}
+
+/// [`box_padding`] of the boxes of `triangles`, none stored.
+fn triangle_padding(triangles: &[Triangle]) -> f32 {
+    padding(
+        triangles
+            .par_iter()
+            .map(Triangle::aabb)
+            .reduce(Aabb::empty, |a, b| a.union(&b)),
+    )
+}
+
+/// [`box_padding`] of boxes whose union is `bounds`.
+fn padding(bounds: Aabb) -> f32 {
     let c = bounds.min.abs().max(bounds.max.abs()).max_element();
     let d = bounds.diagonal().length();
     let u = f32::EPSILON / 2.0;
@@ -389,6 +405,23 @@ fn ploc_bvh2_with(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) 
 
 /// The PLOC tree (with pre-splits if `config` asks), before reinsertion.
 fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Tree {
+    if !config.pre_split
+        && matches!(config.sort_precision, SortPrecision::U64)
+        && which == Ploc::Ours
+    {
+        // obvhs' tree, node for node, with every pass parallel, from boxes
+        // computed as read.
+        let boxes = ploc::PaddedTriangles {
+            triangles,
+            pad: triangle_padding(triangles),
+        };
+        return ploc::build(
+            &boxes,
+            config.ploc_search_distance,
+            config.search_depth_threshold,
+            config.reinsertion_batch_ratio > 0.0,
+        );
+    }
     let mut aabbs: Vec<Aabb> = triangles.par_iter().map(Triangle::aabb).collect();
     let pad = box_padding(&aabbs);
     if config.pre_split {
@@ -417,22 +450,13 @@ fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Tr
         ))
     } else {
         pad_all(&mut aabbs, pad);
-        match (config.sort_precision, which) {
-            // obvhs' tree, node for node, with every pass parallel.
-            (SortPrecision::U64, Ploc::Ours) => ploc::build(
-                aabbs,
-                config.ploc_search_distance,
-                config.search_depth_threshold,
-                config.reinsertion_batch_ratio > 0.0,
-            ),
-            _ => Tree::from_obvhs(&PlocBuilder::with_capacity(triangles.len()).build(
-                config.ploc_search_distance,
-                &aabbs,
-                (0..triangles.len() as u32).collect(),
-                config.sort_precision,
-                config.search_depth_threshold,
-            )),
-        }
+        Tree::from_obvhs(&PlocBuilder::with_capacity(triangles.len()).build(
+            config.ploc_search_distance,
+            &aabbs,
+            (0..triangles.len() as u32).collect(),
+            config.sort_precision,
+            config.search_depth_threshold,
+        ))
     }
 }
 

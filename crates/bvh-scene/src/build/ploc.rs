@@ -33,6 +33,13 @@
 //! computing them from scratch: an 8 MB serial fill and a parallel pass over
 //! the 96 MB of nodes (11–15 ms on the sphere, `reinsert.rs`) become two stores
 //! per merge into lines the merge passes touch in Morton order.
+//!
+//! 2026-12-25: the nodes are 32 bytes ([`super::tree`]: the node array is
+//! 64 MB instead of 96 MB for 10⁶ triangles, 80.9 k → 72.7 k page faults a
+//! `render info` of the sphere), and the production build reads the boxes
+//! from the triangles as it needs them ([`PaddedTriangles`]) instead of a
+//! 32 MB array of padded boxes written first (the same bits; the tests that
+//! compare with obvhs' builder pass it the stored boxes).
 
 use std::{
     mem,
@@ -46,6 +53,7 @@ use obvhs::{
     aabb::Aabb,
     bvh2::DEFAULT_MAX_STACK_DEPTH,
     ploc::{PlocSearchDistance, morton::morton_encode_u64_unorm},
+    triangle::Triangle,
 };
 use rayon::{
     iter::{
@@ -145,23 +153,66 @@ struct Morton {
 /// reinsertion; left empty otherwise, as obvhs' builder leaves them, so that
 /// the leaf collapser of the presets without reinsertion does not maintain
 /// them). The boxes are freed as soon as the clusters hold them.
-pub(crate) fn build(
-    aabbs: Vec<Aabb>,
+pub(crate) fn build<B: Boxes + ?Sized>(
+    aabbs: &B,
     distance: PlocSearchDistance,
     threshold: usize,
     parents: bool,
 ) -> Tree {
     match distance {
-        PlocSearchDistance::Minimum => build_with::<1>(aabbs, threshold, parents),
-        PlocSearchDistance::VeryLow => build_with::<2>(aabbs, threshold, parents),
-        PlocSearchDistance::Low => build_with::<6>(aabbs, threshold, parents),
-        PlocSearchDistance::Medium => build_with::<14>(aabbs, threshold, parents),
-        PlocSearchDistance::High => build_with::<24>(aabbs, threshold, parents),
-        PlocSearchDistance::VeryHigh => build_with::<32>(aabbs, threshold, parents),
+        PlocSearchDistance::Minimum => build_with::<1, B>(aabbs, threshold, parents),
+        PlocSearchDistance::VeryLow => build_with::<2, B>(aabbs, threshold, parents),
+        PlocSearchDistance::Low => build_with::<6, B>(aabbs, threshold, parents),
+        PlocSearchDistance::Medium => build_with::<14, B>(aabbs, threshold, parents),
+        PlocSearchDistance::High => build_with::<24, B>(aabbs, threshold, parents),
+        PlocSearchDistance::VeryHigh => build_with::<32, B>(aabbs, threshold, parents),
     }
 }
 
-fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: bool) -> Tree {
+/// The primitives' boxes as PLOC reads them: all of them once for the
+/// Morton codes, then once more in Morton order for the leaf clusters.
+pub(crate) trait Boxes: Sync {
+    fn len(&self) -> usize;
+    fn get(&self, i: usize) -> Aabb;
+}
+
+impl Boxes for [Aabb] {
+    fn len(&self) -> usize {
+        <[Aabb]>::len(self)
+    }
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> Aabb {
+        self[i]
+    }
+}
+
+/// The boxes of `triangles`, each grown by `pad` on every side, computed when
+/// read rather than stored: for 10⁶ triangles a 32 MB array less to fault in,
+/// write and read (the triangles, 48 MB, are in memory anyway). The same
+/// bits as the stored boxes (`Triangle::aabb`, then `min − pad`, `max + pad`).
+pub(crate) struct PaddedTriangles<'a> {
+    pub(crate) triangles: &'a [Triangle],
+    pub(crate) pad: f32,
+}
+
+impl Boxes for PaddedTriangles<'_> {
+    fn len(&self) -> usize {
+        self.triangles.len()
+    }
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> Aabb {
+        let a = self.triangles[i].aabb();
+        Aabb::new(a.min - self.pad, a.max + self.pad)
+    }
+}
+
+fn build_with<const R: usize, B: Boxes + ?Sized>(
+    aabbs: &B,
+    threshold: usize,
+    with_parents: bool,
+) -> Tree {
     let n = aabbs.len();
     let mut bvh = Tree::zeroed(n);
     if n == 0 {
@@ -171,17 +222,16 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
 
     // Morton codes of the box centres in the unit cube of the scene's box
     // (obvhs' mapping, in f64), sorted.
-    let total = aabbs
-        .par_iter()
-        .copied()
+    let total = (0..n)
+        .into_par_iter()
+        .map(|i| aabbs.get(i))
         .reduce(Aabb::empty, |a, b| a.union(&b));
     let scale = 1.0 / total.diagonal().as_dvec3();
     let offset = -total.min.as_dvec3() * scale;
-    let mut mortons: Vec<Morton> = aabbs
-        .par_iter()
-        .enumerate()
-        .map(|(index, aabb)| {
-            let centre: DVec3 = aabb.center().as_dvec3() * scale + offset;
+    let mut mortons: Vec<Morton> = (0..n)
+        .into_par_iter()
+        .map(|index| {
+            let centre: DVec3 = aabbs.get(index).center().as_dvec3() * scale + offset;
             Morton {
                 code: morton_encode_u64_unorm(centre),
                 index: index as u64,
@@ -192,12 +242,11 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
 
     let mut current: Vec<Cluster> = mortons
         .par_iter()
-        .map(|m| Cluster::leaf(&aabbs[m.index as usize], m.index as u32))
+        .map(|m| Cluster::leaf(&aabbs.get(m.index as usize), m.index as u32))
         .collect();
-    // The boxes are in the clusters now: `next` can take their memory, already
-    // faulted in (see the module doc), written in parallel.
+    // The codes are spent: `next` can take their memory, already faulted in
+    // (see the module doc), written in parallel.
     drop(mortons);
-    drop(aabbs);
     let mut next: Vec<Cluster> = Vec::with_capacity(n);
     next.par_extend(rayon::iter::repeat_n(Cluster::default(), n));
     let mut best = vec![0i8; n];
@@ -526,7 +575,7 @@ pub(super) mod tests {
                 (PlocSearchDistance::Low, 5),
                 (PlocSearchDistance::Medium, 3),
             ] {
-                let ours = build(aabbs.clone(), distance, threshold, true).to_obvhs();
+                let ours = build(&aabbs[..], distance, threshold, true).to_obvhs();
                 let indices = (0..aabbs.len() as u32).collect();
                 let theirs = PlocBuilder::with_capacity(aabbs.len()).build(
                     distance,
@@ -556,7 +605,7 @@ pub(super) mod tests {
             }
         }
         assert!(
-            build(Vec::new(), PlocSearchDistance::Low, 5, true)
+            build(&[][..], PlocSearchDistance::Low, 5, true)
                 .nodes()
                 .is_empty()
         );
@@ -573,7 +622,7 @@ pub(super) mod tests {
             (boxes(40, 500), PlocSearchDistance::Medium, 3),
             (boxes(0, 2), PlocSearchDistance::Minimum, 0),
         ] {
-            let bvh = build(aabbs.clone(), distance, threshold, false).to_obvhs();
+            let bvh = build(&aabbs[..], distance, threshold, false).to_obvhs();
             let n = aabbs.len();
             assert_eq!(bvh.nodes.len(), 2 * n - 1);
             assert!(bvh.primitive_indices.iter().copied().eq(0..n as u32));
@@ -611,7 +660,7 @@ pub(super) mod tests {
     #[test]
     fn nan_boxes_terminate() {
         let nan = Aabb::new(Vec3A::splat(f32::NAN), Vec3A::splat(f32::NAN));
-        let bvh = build(vec![nan; 5], PlocSearchDistance::Low, 0, true).to_obvhs();
+        let bvh = build(&[nan; 5][..], PlocSearchDistance::Low, 0, true).to_obvhs();
         assert_eq!(bvh.nodes.len(), 9);
         let mut leaves: Vec<u32> = bvh
             .nodes
