@@ -218,12 +218,13 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
     // goes to `insert − 2`, `insert − 1`.
     let mut insert = bvh.nodes().len();
     let mut depth = 0;
+    let isa = Isa::detect();
     while count > 1 {
         let clusters = &current[..count];
         if R == 1 || depth < threshold {
             search_1(clusters, &mut best[..count]);
         } else {
-            search::<R>(clusters, &mut best[..count]);
+            search::<R>(clusters, &mut best[..count], isa);
         }
         let mut merges = merge(
             clusters,
@@ -289,44 +290,268 @@ fn cost(clusters: &[Cluster], lo: usize, hi: usize) -> f32 {
     clusters[lo].aabb().union(&clusters[hi].aabb()).half_area()
 }
 
+/// The search kernels, detected once per build (the pattern of `bvh.rs`'s
+/// `Isa`): AVX only needs its float lanes here, so AVX2 adds nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Isa {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx,
+}
+
+impl Isa {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx") {
+                return Isa::Avx;
+            }
+        }
+        Isa::Portable
+    }
+
+    /// The tiers this CPU runs (for the tests).
+    #[cfg(test)]
+    fn supported() -> Vec<Isa> {
+        let mut isas = vec![Isa::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx") {
+                isas.push(Isa::Avx);
+            }
+        }
+        isas
+    }
+}
+
 /// Each cluster's nearest neighbour within `R` positions by the half area of
 /// their union (PLOC's "nearest neighbour search", Meister & Bittner §4.2), as
 /// an offset. Ties go to the later candidate in index order (obvhs' `<=`).
-///
-/// Within a chunk, the cost of `(j, i)` for `j < i` was computed when `j` looked
-/// forward; it is kept in an `R × R` ring (obvhs' `SearchCache`, after
-/// Pérard-Gayot), so each pair is evaluated once except across chunk starts.
-fn search<const R: usize>(clusters: &[Cluster], best: &mut [i8]) {
-    let count = clusters.len();
+/// The same offsets on every tier ([`search_portable`], [`avx::search`]):
+/// the same float operations on the same operands in the same order, and the
+/// same comparisons in the same order.
+fn search<const R: usize>(clusters: &[Cluster], best: &mut [i8], isa: Isa) {
     best.par_chunks_mut(CHUNK)
         .enumerate()
-        .for_each(|(chunk, best)| {
-            let start = chunk * CHUNK;
-            // ring[j % R][i % R] = cost(j, i) for j < i ≤ j + R, j ≥ start.
-            let mut ring = [[0.0f32; R]; R];
-            for (local, best) in best.iter_mut().enumerate() {
-                let i = start + local;
-                let (mut best_j, mut best_cost) = (i, f32::INFINITY);
-                for j in i.saturating_sub(R)..i {
-                    let c = if j >= start {
-                        ring[j % R][i % R]
-                    } else {
-                        cost(clusters, j, i)
-                    };
-                    if c <= best_cost {
-                        (best_j, best_cost) = (j, c);
-                    }
-                }
-                for j in i + 1..(i + R + 1).min(count) {
-                    let c = cost(clusters, i, j);
-                    ring[i % R][j % R] = c;
-                    if c <= best_cost {
-                        (best_j, best_cost) = (j, c);
-                    }
-                }
-                *best = (best_j as isize - i as isize) as i8;
-            }
+        .for_each(|(chunk, best)| match isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX
+            // (`Isa::detect`, `Isa::supported`).
+            Isa::Avx => unsafe { avx::search::<R>(clusters, chunk * CHUNK, best) },
+            Isa::Portable => search_portable::<R>(clusters, chunk * CHUNK, best),
         });
+}
+
+/// [`search`] of the chunk of clusters from `start` (one offset per entry of
+/// `best`), one pair at a time.
+///
+/// Within the chunk, the cost of `(j, i)` for `j < i` was computed when `j`
+/// looked forward; it is kept in an `R × R` ring (obvhs' `SearchCache`, after
+/// Pérard-Gayot), so each pair is evaluated once except across chunk starts.
+#[inline(never)]
+fn search_portable<const R: usize>(clusters: &[Cluster], start: usize, best: &mut [i8]) {
+    let count = clusters.len();
+    // ring[j % R][i % R] = cost(j, i) for j < i ≤ j + R, j ≥ start.
+    let mut ring = [[0.0f32; R]; R];
+    for (local, best) in best.iter_mut().enumerate() {
+        let i = start + local;
+        let (mut best_j, mut best_cost) = (i, f32::INFINITY);
+        for j in i.saturating_sub(R)..i {
+            let c = if j >= start {
+                ring[j % R][i % R]
+            } else {
+                cost(clusters, j, i)
+            };
+            if c <= best_cost {
+                (best_j, best_cost) = (j, c);
+            }
+        }
+        for j in i + 1..(i + R + 1).min(count) {
+            let c = cost(clusters, i, j);
+            ring[i % R][j % R] = c;
+            if c <= best_cost {
+                (best_j, best_cost) = (j, c);
+            }
+        }
+        *best = (best_j as isize - i as isize) as i8;
+    }
+}
+
+/// `search` in AVX lanes, eight clusters at a time, by tiles of `TILE`
+/// clusters: (1) the boxes of the tile and of `R` clusters either side, in
+/// six rows (structure of arrays: min x, y, z, max x, y, z; eight boxes per
+/// 8 × 8 transpose); (2) the `R` forward costs `cost(p, p + k)` of every
+/// position, one row per distance `k`, eight positions per instruction, each
+/// lane the portable path's operations (union by `minps`/`maxps` with the
+/// lower position first, then `(dx + dy)·dz + dx·dy`, obvhs'
+/// `Aabb::half_area`), so the same bits; the pairs that do not exist (a
+/// position before 0 or past the end) NaN, which no comparison takes, as the
+/// portable path skips them; (3) each cluster's selection over its `2R`
+/// candidates in index order, the backward costs `cost(i − k, i)` read from
+/// row `k` at `i − k`, by a compare (`<=`, ordered: false on NaN) and two
+/// blends per candidate, as the portable path's `if c <= best_cost`.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+
+    use super::Cluster;
+
+    /// Clusters per tile: the rows (6 × 328 and `R` × 296 floats, 12.9 KB for
+    /// `R = 6`) stay in L1; the `R` clusters either side are read again by
+    /// the next tile (≈ 5 % for `R = 6`).
+    pub(super) const TILE: usize = 256;
+    /// The largest search distance (obvhs' `VeryHigh`).
+    const MAX_R: usize = 32;
+    /// The box rows: positions `a − R` to `a + TILE + R + 8`, rounded up.
+    const SOA: usize = TILE + 2 * MAX_R + 8;
+    /// The cost rows: positions `a − R` to `a + TILE + 8`, rounded up.
+    const FWD: usize = TILE + MAX_R + 8;
+
+    #[inline(always)]
+    fn load(row: &[f32], q: usize) -> __m256 {
+        let lanes: [f32; 8] = row[q..q + 8].try_into().expect("8 lanes");
+        bytemuck::cast(lanes)
+    }
+
+    #[inline(always)]
+    fn store(row: &mut [f32], q: usize, v: __m256) {
+        row[q..q + 8].copy_from_slice(&bytemuck::cast::<__m256, [f32; 8]>(v));
+    }
+
+    /// [`super::search_portable`]'s offsets for the chunk of clusters from
+    /// `start`, in AVX lanes (see the module doc).
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[target_feature(enable = "avx")]
+    #[inline(never)]
+    pub(super) fn search<const R: usize>(clusters: &[Cluster], start: usize, best: &mut [i8]) {
+        const { assert!(R >= 1 && R <= MAX_R) };
+        let count = clusters.len();
+        let mut soa = [[0.0f32; SOA]; 6];
+        let mut fwd = vec![[0.0f32; FWD]; R];
+        for (tile, best) in best.chunks_mut(TILE).enumerate() {
+            // Row index q is position a + q − R.
+            let a = start + tile * TILE;
+            let len = best.len();
+            // The costs read: positions up to a + len (rounded up to 8) + R.
+            let nq = (len.next_multiple_of(8) + R).next_multiple_of(8);
+            boxes::<R>(clusters, a, nq + R, &mut soa);
+            for (k, row) in (1..=R).zip(fwd.iter_mut()) {
+                costs(&soa, k, nq, row);
+                // cost(p, p + k) exists for 0 ≤ p and p + k < count, i.e.
+                // R − a ≤ q < count + R − a − k.
+                let lo = R.saturating_sub(a).min(nq);
+                row[..lo].fill(f32::NAN);
+                let hi = (count + R).saturating_sub(a + k).min(nq);
+                row[hi..nq].fill(f32::NAN);
+            }
+            select::<R>(&fwd, best);
+        }
+    }
+
+    /// Rows 0–5 of `soa` from position `a − R`, for `n` positions rounded up
+    /// to 8; zeros for positions outside the clusters (their costs are
+    /// replaced by NaN).
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn boxes<const R: usize>(clusters: &[Cluster], a: usize, n: usize, soa: &mut [[f32; SOA]; 6]) {
+        for q in (0..n).step_by(8) {
+            let first = (a + q).wrapping_sub(R);
+            if a + q >= R && first + 8 <= clusters.len() {
+                let block: [Cluster; 8] =
+                    clusters[first..first + 8].try_into().expect("8 clusters");
+                // One cluster per register: min x, y, z, w, max x, y, z, w.
+                let r: [__m256; 8] = bytemuck::cast(block);
+                // The 8 × 8 transpose (w rows skipped).
+                let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+                let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+                let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+                let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+                let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+                let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+                let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+                let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+                // Element 0 (4 in the upper half) of clusters 0–3 and 4–7.
+                let s0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+                let s4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+                let s1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+                let s5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+                let s2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+                let s6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+                store(&mut soa[0], q, _mm256_permute2f128_ps::<0x20>(s0, s4));
+                store(&mut soa[3], q, _mm256_permute2f128_ps::<0x31>(s0, s4));
+                store(&mut soa[1], q, _mm256_permute2f128_ps::<0x20>(s1, s5));
+                store(&mut soa[4], q, _mm256_permute2f128_ps::<0x31>(s1, s5));
+                store(&mut soa[2], q, _mm256_permute2f128_ps::<0x20>(s2, s6));
+                store(&mut soa[5], q, _mm256_permute2f128_ps::<0x31>(s2, s6));
+            } else {
+                for l in q..q + 8 {
+                    let p = (a + l).wrapping_sub(R);
+                    let (min, max) = match clusters.get(p) {
+                        Some(c) if a + l >= R => (c.min.to_array(), c.max.to_array()),
+                        _ => ([0.0; 4], [0.0; 4]),
+                    };
+                    for (row, &v) in soa.iter_mut().zip(min[..3].iter().chain(&max[..3])) {
+                        row[l] = v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// `row[q]` = the half area of the union of the boxes at row positions
+    /// `q` and `q + k`, for `q < n` (a multiple of 8): [`super::cost`] lane
+    /// for lane.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn costs(soa: &[[f32; SOA]; 6], k: usize, n: usize, row: &mut [f32; FWD]) {
+        for q in (0..n).step_by(8) {
+            let dx = _mm256_sub_ps(
+                _mm256_max_ps(load(&soa[3], q), load(&soa[3], q + k)),
+                _mm256_min_ps(load(&soa[0], q), load(&soa[0], q + k)),
+            );
+            let dy = _mm256_sub_ps(
+                _mm256_max_ps(load(&soa[4], q), load(&soa[4], q + k)),
+                _mm256_min_ps(load(&soa[1], q), load(&soa[1], q + k)),
+            );
+            let dz = _mm256_sub_ps(
+                _mm256_max_ps(load(&soa[5], q), load(&soa[5], q + k)),
+                _mm256_min_ps(load(&soa[2], q), load(&soa[2], q + k)),
+            );
+            let half_area = _mm256_add_ps(
+                _mm256_mul_ps(_mm256_add_ps(dx, dy), dz),
+                _mm256_mul_ps(dx, dy),
+            );
+            store(row, q, half_area);
+        }
+    }
+
+    /// Each cluster's offset from the cost rows (see the module doc).
+    #[target_feature(enable = "avx")]
+    #[inline]
+    fn select<const R: usize>(fwd: &[[f32; FWD]], best: &mut [i8]) {
+        for (block, out) in best.chunks_mut(8).enumerate() {
+            let t = 8 * block;
+            let mut best_cost = _mm256_set1_ps(f32::INFINITY);
+            let mut best_offset = _mm256_setzero_ps();
+            let mut consider = |c: __m256, offset: f32| {
+                let take = _mm256_cmp_ps::<_CMP_LE_OQ>(c, best_cost);
+                best_cost = _mm256_blendv_ps(best_cost, c, take);
+                best_offset = _mm256_blendv_ps(best_offset, _mm256_set1_ps(offset), take);
+            };
+            for k in (1..=R).rev() {
+                consider(load(&fwd[k - 1], t + R - k), -(k as f32));
+            }
+            for k in 1..=R {
+                consider(load(&fwd[k - 1], t + R), k as f32);
+            }
+            let offsets: [i32; 8] = bytemuck::cast(_mm256_cvttps_epi32(best_offset));
+            for (o, &offset) in out.iter_mut().zip(&offsets) {
+                *o = offset as i8;
+            }
+        }
+    }
 }
 
 /// [`search`] for `R = 1`, each pair's cost computed once and carried to the
@@ -604,6 +829,109 @@ pub(super) mod tests {
             assert!(node_seen.iter().all(|&s| s), "unreachable nodes");
             assert!(prim_seen.iter().all(|&s| s), "primitives missing");
         }
+    }
+
+    /// Every search tier this CPU runs gives the offsets of the definition
+    /// (each candidate within `R` in index order, `<=`), on random boxes whose
+    /// coordinates come from a few values (equal costs: ties), with NaN, ±∞,
+    /// −0 and inverted boxes mixed in, on sizes around the tile, the chunk and
+    /// the vector width, for every search distance of the presets.
+    #[test]
+    fn search_tiers_agree() {
+        let mut s = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 33) as u32
+        };
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            2.0,
+            0.5,
+            3.0,
+            -1.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        let coordinate = |r: u32, special: bool| {
+            if special && r.is_multiple_of(16) {
+                values[(r / 16) as usize % values.len()]
+            } else if r.is_multiple_of(3) {
+                values[(r / 3) as usize % 6]
+            } else {
+                (r % 1000) as f32 / 64.0
+            }
+        };
+        fn check<const R: usize>(clusters: &[Cluster]) {
+            let n = clusters.len();
+            let expected: Vec<i8> = (0..n)
+                .map(|i| {
+                    let (mut best_j, mut best_cost) = (i, f32::INFINITY);
+                    for j in i.saturating_sub(R)..(i + R + 1).min(n) {
+                        let c = match j.cmp(&i) {
+                            std::cmp::Ordering::Less => cost(clusters, j, i),
+                            std::cmp::Ordering::Equal => continue,
+                            std::cmp::Ordering::Greater => cost(clusters, i, j),
+                        };
+                        if c <= best_cost {
+                            (best_j, best_cost) = (j, c);
+                        }
+                    }
+                    (best_j as isize - i as isize) as i8
+                })
+                .collect();
+            for isa in Isa::supported() {
+                let mut best = vec![99i8; n];
+                search::<R>(clusters, &mut best, isa);
+                assert!(best == expected, "{isa:?}, R = {R}, {n} clusters");
+            }
+        }
+        let tile = if cfg!(target_arch = "x86_64") {
+            avx::TILE
+        } else {
+            256
+        };
+        for (n, special) in [
+            (1, true),
+            (2, true),
+            (3, false),
+            (7, true),
+            (8, false),
+            (9, true),
+            (17, true),
+            (40, false),
+            (tile - 1, true),
+            (tile + 5, true),
+            (3 * tile + 33, false),
+            (CHUNK + tile + 13, true),
+            (2 * CHUNK + 77, false),
+        ] {
+            let clusters: Vec<Cluster> = (0..n)
+                .map(|i| {
+                    let a = Vec3A::from_array([(); 3].map(|_| coordinate(next(), special)));
+                    let b = Vec3A::from_array([(); 3].map(|_| coordinate(next(), special)));
+                    // Mostly proper boxes, some inverted.
+                    let (min, max) = if next().is_multiple_of(8) {
+                        (a, b)
+                    } else {
+                        (a.min(b), a.max(b))
+                    };
+                    Cluster::leaf(&Aabb::new(min, max), i as u32)
+                })
+                .collect();
+            check::<2>(&clusters);
+            check::<6>(&clusters);
+            check::<14>(&clusters);
+            check::<24>(&clusters);
+            check::<32>(&clusters);
+        }
+        // Ties everywhere: equal boxes, the last candidate wins.
+        let clusters = vec![Cluster::leaf(&Aabb::new(Vec3A::ZERO, Vec3A::ONE), 0); 300];
+        check::<6>(&clusters);
     }
 
     /// Non-finite boxes (NaN costs: no cluster finds a neighbour) still give a
