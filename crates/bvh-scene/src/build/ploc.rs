@@ -222,7 +222,7 @@ fn build_with<const R: usize>(aabbs: Vec<Aabb>, threshold: usize, with_parents: 
     while count > 1 {
         let clusters = &current[..count];
         if R == 1 || depth < threshold {
-            search_1(clusters, &mut best[..count]);
+            search_1(clusters, &mut best[..count], isa);
         } else {
             search::<R>(clusters, &mut best[..count], isa);
         }
@@ -429,7 +429,7 @@ mod avx {
         const { assert!(R >= 1 && R <= MAX_R) };
         let count = clusters.len();
         let mut soa = [[0.0f32; SOA]; 6];
-        let mut fwd = vec![[0.0f32; FWD]; R];
+        let mut fwd = [[0.0f32; FWD]; R];
         for (tile, best) in best.chunks_mut(TILE).enumerate() {
             // Row index q is position a + q − R.
             let a = start + tile * TILE;
@@ -437,8 +437,8 @@ mod avx {
             // The costs read: positions up to a + len (rounded up to 8) + R.
             let nq = (len.next_multiple_of(8) + R).next_multiple_of(8);
             boxes::<R>(clusters, a, nq + R, &mut soa);
+            costs(&soa, nq, &mut fwd);
             for (k, row) in (1..=R).zip(fwd.iter_mut()) {
-                costs(&soa, k, nq, row);
                 // cost(p, p + k) exists for 0 ≤ p and p + k < count, i.e.
                 // R − a ≤ q < count + R − a − k.
                 let lo = R.saturating_sub(a).min(nq);
@@ -500,37 +500,35 @@ mod avx {
         }
     }
 
-    /// `row[q]` = the half area of the union of the boxes at row positions
-    /// `q` and `q + k`, for `q < n` (a multiple of 8): [`super::cost`] lane
-    /// for lane.
+    /// `fwd[k − 1][q]` = the half area of the union of the boxes at row
+    /// positions `q` and `q + k`, for `q < n` (a multiple of 8) and `k` from 1
+    /// to `R`: [`super::cost`] lane for lane. The boxes at `q` stay in
+    /// registers for the `R` distances.
     #[target_feature(enable = "avx")]
     #[inline]
-    fn costs(soa: &[[f32; SOA]; 6], k: usize, n: usize, row: &mut [f32; FWD]) {
-        for q in (0..n).step_by(8) {
-            let dx = _mm256_sub_ps(
-                _mm256_max_ps(load(&soa[3], q), load(&soa[3], q + k)),
-                _mm256_min_ps(load(&soa[0], q), load(&soa[0], q + k)),
-            );
-            let dy = _mm256_sub_ps(
-                _mm256_max_ps(load(&soa[4], q), load(&soa[4], q + k)),
-                _mm256_min_ps(load(&soa[1], q), load(&soa[1], q + k)),
-            );
-            let dz = _mm256_sub_ps(
-                _mm256_max_ps(load(&soa[5], q), load(&soa[5], q + k)),
-                _mm256_min_ps(load(&soa[2], q), load(&soa[2], q + k)),
-            );
-            let half_area = _mm256_add_ps(
-                _mm256_mul_ps(_mm256_add_ps(dx, dy), dz),
-                _mm256_mul_ps(dx, dy),
-            );
-            store(row, q, half_area);
+    fn costs<const R: usize>(soa: &[[f32; SOA]; 6], n: usize, fwd: &mut [[f32; FWD]; R]) {
+        assert!(n <= FWD && n + R + 8 <= SOA);
+        for block in 0..n / 8 {
+            let q = 8 * block;
+            let lo: [__m256; 6] = std::array::from_fn(|row| load(&soa[row], q));
+            for (k, out) in fwd.iter_mut().enumerate() {
+                let hi = |row: usize| load(&soa[row], q + k + 1);
+                let dx = _mm256_sub_ps(_mm256_max_ps(lo[3], hi(3)), _mm256_min_ps(lo[0], hi(0)));
+                let dy = _mm256_sub_ps(_mm256_max_ps(lo[4], hi(4)), _mm256_min_ps(lo[1], hi(1)));
+                let dz = _mm256_sub_ps(_mm256_max_ps(lo[5], hi(5)), _mm256_min_ps(lo[2], hi(2)));
+                let half_area = _mm256_add_ps(
+                    _mm256_mul_ps(_mm256_add_ps(dx, dy), dz),
+                    _mm256_mul_ps(dx, dy),
+                );
+                store(out, q, half_area);
+            }
         }
     }
 
     /// Each cluster's offset from the cost rows (see the module doc).
     #[target_feature(enable = "avx")]
     #[inline]
-    fn select<const R: usize>(fwd: &[[f32; FWD]], best: &mut [i8]) {
+    fn select<const R: usize>(fwd: &[[f32; FWD]; R], best: &mut [i8]) {
         for (block, out) in best.chunks_mut(8).enumerate() {
             let t = 8 * block;
             let mut best_cost = _mm256_set1_ps(f32::INFINITY);
@@ -540,11 +538,14 @@ mod avx {
                 best_cost = _mm256_blendv_ps(best_cost, c, take);
                 best_offset = _mm256_blendv_ps(best_offset, _mm256_set1_ps(offset), take);
             };
-            for k in (1..=R).rev() {
-                consider(load(&fwd[k - 1], t + R - k), -(k as f32));
+            assert!(t + R + 8 <= FWD);
+            // Distance k + 1: backward from row position t + R − (k + 1),
+            // forward from t + R.
+            for k in (0..R).rev() {
+                consider(load(&fwd[k], t + R - 1 - k), -((k + 1) as f32));
             }
-            for k in 1..=R {
-                consider(load(&fwd[k - 1], t + R), k as f32);
+            for (k, row) in fwd.iter().enumerate() {
+                consider(load(row, t + R), (k + 1) as f32);
             }
             let offsets: [i32; 8] = bytemuck::cast(_mm256_cvttps_epi32(best_offset));
             for (o, &offset) in out.iter_mut().zip(&offsets) {
@@ -558,33 +559,42 @@ mod avx {
 /// next cluster (as obvhs' distance-1 path): the first passes, which see most
 /// of the clusters, spend ~4× fewer instructions per cluster. Same result, NaN
 /// costs included: the same comparisons in the same order.
-fn search_1(clusters: &[Cluster], best: &mut [i8]) {
-    let count = clusters.len();
+fn search_1(clusters: &[Cluster], best: &mut [i8], isa: Isa) {
     best.par_chunks_mut(CHUNK)
         .enumerate()
-        .for_each(|(chunk, best)| {
-            let start = chunk * CHUNK;
-            let mut back = if start > 0 {
-                cost(clusters, start - 1, start)
-            } else {
-                f32::NAN
-            };
-            for (local, best) in best.iter_mut().enumerate() {
-                let i = start + local;
-                let (mut offset, mut best_cost) = (0i8, f32::INFINITY);
-                if i > 0 && back <= best_cost {
-                    (offset, best_cost) = (-1, back);
-                }
-                if i + 1 < count {
-                    let front = cost(clusters, i, i + 1);
-                    if front <= best_cost {
-                        offset = 1;
-                    }
-                    back = front;
-                }
-                *best = offset;
-            }
+        .for_each(|(chunk, best)| match isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX
+            // (`Isa::detect`, `Isa::supported`).
+            Isa::Avx => unsafe { avx::search::<1>(clusters, chunk * CHUNK, best) },
+            Isa::Portable => search_1_portable(clusters, chunk * CHUNK, best),
         });
+}
+
+/// [`search_1`] of the chunk of clusters from `start`, one pair at a time.
+#[inline(never)]
+fn search_1_portable(clusters: &[Cluster], start: usize, best: &mut [i8]) {
+    let count = clusters.len();
+    let mut back = if start > 0 {
+        cost(clusters, start - 1, start)
+    } else {
+        f32::NAN
+    };
+    for (local, best) in best.iter_mut().enumerate() {
+        let i = start + local;
+        let (mut offset, mut best_cost) = (0i8, f32::INFINITY);
+        if i > 0 && back <= best_cost {
+            (offset, best_cost) = (-1, back);
+        }
+        if i + 1 < count {
+            let front = cost(clusters, i, i + 1);
+            if front <= best_cost {
+                offset = 1;
+            }
+            back = front;
+        }
+        *best = offset;
+    }
 }
 
 /// Whether cluster `i` is emitted into the next pass (kept, or as the parent of
@@ -888,6 +898,11 @@ pub(super) mod tests {
                 let mut best = vec![99i8; n];
                 search::<R>(clusters, &mut best, isa);
                 assert!(best == expected, "{isa:?}, R = {R}, {n} clusters");
+                if R == 1 {
+                    best.fill(99);
+                    search_1(clusters, &mut best, isa);
+                    assert!(best == expected, "{isa:?}, search_1, {n} clusters");
+                }
             }
         }
         let tile = if cfg!(target_arch = "x86_64") {
@@ -923,6 +938,7 @@ pub(super) mod tests {
                     Cluster::leaf(&Aabb::new(min, max), i as u32)
                 })
                 .collect();
+            check::<1>(&clusters);
             check::<2>(&clusters);
             check::<6>(&clusters);
             check::<14>(&clusters);
