@@ -33,6 +33,29 @@
 //! computing them from scratch: an 8 MB serial fill and a parallel pass over
 //! the 96 MB of nodes (11–15 ms on the sphere, `reinsert.rs`) become two stores
 //! per merge into lines the merge passes touch in Morton order.
+//!
+//! Search (2026-12-25): with AVX (detected at run time, [`Isa`]) the
+//! nearest-neighbour searches run eight clusters at a time in vector lanes
+//! (`avx`), each lane the portable search's float operations on the same
+//! operands in the same order, so the same costs bit for bit and the same
+//! offsets (the test `search_tiers_agree` checks every tier this CPU runs
+//! against the definition, on random boxes with ties, NaN, ±∞, −0 and
+//! inverted boxes). Callgrind, `render info` of the 10⁶-triangle sphere,
+//! Medium preset (distance 1 for 5 passes, then 6), `RAYON_NUM_THREADS=1`:
+//! the distance-6 search 234.6 M → 17.4 M instructions, the distance-1 search
+//! 93.1 M → 37.5 M (the portable tier, i.e. the former code, measured in the
+//! same build with the detection switched off), `ploc::build` 1 029 M →
+//! 748 M inclusive, the whole run 3 266 M → 2 990 M (−8.4 %). `perf record`
+//! (1 thread, 3 runs each): the two searches 3.8–4.3 % of the run's samples →
+//! 0.9–1.3 % (the distance-1 search, which streams the most clusters, took
+//! more time than its instruction count says). Wall time, `build_seconds` of
+//! `render info --json`, 2 threads, old and new binaries alternated 12 times on
+//! the shared machine: best 188.4 → 181.2 ms, median 198.3 → 188.7 ms (new
+//! faster in 9 of 12 pairs, median paired difference −10.8 ms); a second set
+//! best 246.9 → 220.1 ms, median 274.4 → 290.8 ms (6 of 12, −3.7 ms): a gain
+//! of the order that the samples predict (≈ 3 % of a thread's time, ≈ 10 ms),
+//! at the edge of the noise. `render rays` hit files byte-identical (sphere
+//! and bunny, random rays).
 
 use std::{
     mem,
@@ -383,22 +406,34 @@ fn search_portable<const R: usize>(clusters: &[Cluster], start: usize, best: &mu
 /// 8 × 8 transpose); (2) the `R` forward costs `cost(p, p + k)` of every
 /// position, one row per distance `k`, eight positions per instruction, each
 /// lane the portable path's operations (union by `minps`/`maxps` with the
-/// lower position first, then `(dx + dy)·dz + dx·dy`, obvhs'
-/// `Aabb::half_area`), so the same bits; the pairs that do not exist (a
+/// lower position first, as glam's `Vec3A::min`/`max`, so that a NaN
+/// coordinate resolves the same way; then `(dx + dy)·dz + dx·dy`, obvhs'
+/// `Aabb::half_area`, no FMA), so the same bits; the pairs that do not exist (a
 /// position before 0 or past the end) NaN, which no comparison takes, as the
 /// portable path skips them; (3) each cluster's selection over its `2R`
 /// candidates in index order, the backward costs `cost(i − k, i)` read from
 /// row `k` at `i − k`, by a compare (`<=`, ordered: false on NaN) and two
 /// blends per candidate, as the portable path's `if c <= best_cost`.
+///
+/// Measured (2026-12-25, callgrind, the sphere's Medium build, 1 thread):
+/// 17.4 M instructions for the distance-6 passes, ≈ 31 per cluster of the
+/// 0.56 M they see (by the assembly: ≈ 4.5 for the transpose, ≈ 11 for the
+/// six costs, ≈ 8 for the twelve candidates, the rest per tile), and 37.5 M
+/// for the distance-1 passes; the portable search 234.6 M and 93.1 M.
+/// A first version that computed each distance's row in its own loop
+/// (reloading the boxes at `q`) took 22.6 M for distance 6; one whose
+/// selection loop over `1..=R` was left rolled by LLVM, with bounds checks,
+/// 32.0 M.
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use std::arch::x86_64::*;
 
     use super::Cluster;
 
-    /// Clusters per tile: the rows (6 × 328 and `R` × 296 floats, 12.9 KB for
-    /// `R = 6`) stay in L1; the `R` clusters either side are read again by
-    /// the next tile (≈ 5 % for `R = 6`).
+    /// Clusters per tile: the rows (6 × 328 and `R` × 296 floats, on the
+    /// stack: 15 KB for `R = 6`, 46 KB for `R = 32`) stay in L1 or L2; the
+    /// `R` clusters either side are transposed again by the next tile (≈ 5 %
+    /// more for `R = 6`).
     pub(super) const TILE: usize = 256;
     /// The largest search distance (obvhs' `VeryHigh`).
     const MAX_R: usize = 32;
@@ -558,7 +593,9 @@ mod avx {
 /// [`search`] for `R = 1`, each pair's cost computed once and carried to the
 /// next cluster (as obvhs' distance-1 path): the first passes, which see most
 /// of the clusters, spend ~4× fewer instructions per cluster. Same result, NaN
-/// costs included: the same comparisons in the same order.
+/// costs included: the same comparisons in the same order. With AVX, the
+/// kernel of [`search`] for `R = 1` (the same candidates in the same order):
+/// 93.1 M → 37.5 M instructions on the sphere (2026-12-25, module doc).
 fn search_1(clusters: &[Cluster], best: &mut [i8], isa: Isa) {
     best.par_chunks_mut(CHUNK)
         .enumerate()
