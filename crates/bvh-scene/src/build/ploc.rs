@@ -52,9 +52,12 @@
 //! `render info --json`, 2 threads, old and new binaries alternated 12 times on
 //! the shared machine: best 188.4 → 181.2 ms, median 198.3 → 188.7 ms (new
 //! faster in 9 of 12 pairs, median paired difference −10.8 ms); a second set
-//! best 246.9 → 220.1 ms, median 274.4 → 290.8 ms (6 of 12, −3.7 ms): a gain
-//! of the order that the samples predict (≈ 3 % of a thread's time, ≈ 10 ms),
-//! at the edge of the noise. `render rays` hit files byte-identical (sphere
+//! best 246.9 → 220.1 ms, median 274.4 → 290.8 ms (6 of 12, −3.7 ms); a
+//! third best 202.7 → 189.8 ms, median 230.4 → 219.3 ms (10 of 12, −20.8 ms);
+//! one build with the detection switched off, then on: best 202.6 →
+//! 183.3 ms, median 226.1 → 211.5 ms (7 of 12, −10.2 ms). A gain of the order
+//! that the samples predict (≈ 3 % of a thread's time, ≈ 10 ms), at the edge
+//! of the noise of the shared machine. `render rays` hit files byte-identical (sphere
 //! and bunny, random rays).
 
 use std::{
@@ -942,11 +945,10 @@ pub(super) mod tests {
                 }
             }
         }
-        let tile = if cfg!(target_arch = "x86_64") {
-            avx::TILE
-        } else {
-            256
-        };
+        #[cfg(target_arch = "x86_64")]
+        let tile = avx::TILE;
+        #[cfg(not(target_arch = "x86_64"))]
+        let tile = 256;
         for (n, special) in [
             (1, true),
             (2, true),
