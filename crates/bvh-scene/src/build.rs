@@ -227,6 +227,46 @@
 //! against 0.202 / 0.233, the old binary's block partly overlapping another
 //! measurement). Only alternating single builds see the 5 %.
 //!
+//! 2026-12-25, the same trees throughout (the tests compare them with obvhs'
+//! node for node; `render rays` hit files byte-identical on the bunny, the
+//! sphere and the Cornell box, primary and random rays). Phases on the sphere
+//! before (2 threads, temporary `Instant`s, quiet minutes): PLOC 96–104 ms
+//! (41.3 k page faults), reinsertion 42–48, conversion 81–94 (cost pass ≈ 35,
+//! emission ≈ 45, ≈ 1 k faults: its arrays reuse PLOC's freed clusters).
+//! - The BVH2 in 32-byte nodes ([`tree`]), written by PLOC, read and
+//!   rewritten by the reinsertion, read by the conversion: each sibling pair
+//!   in one cache line, the node array 64 MB instead of 96 MB; PLOC's faults
+//!   41.3 k → 33.1 k (the whole `render info` 80.9 k → 72.7 k). The phases
+//!   moved little (8 and 10 alternating rounds, best: PLOC 128 → 114 ms,
+//!   reinsertion 63 → 56, conversion 115 → 99, in the machine's slow state).
+//! - The conversion's cost pass below `PAR_DEPTH` lists each subtree breadth
+//!   first, prefetching as it lists, then costs it in reverse (a depth-first
+//!   walk waited for each pair in series; `perf annotate`: 41 % of the pass's
+//!   samples on the load of a child pair): best / median 39.4 / 47.8 →
+//!   33.7 / 37.9 ms (8 rounds), 46.3 / 60.3 → 41.6 / 49.8 (12, slow state).
+//!   The emission gathers a wide node's leaf primitives before it writes any
+//!   leaf, prefetching their triangles (33 % of its samples were on the
+//!   triangle loads: the soup is in input order): 43.2 / 47.8 → 38.9 /
+//!   40.8 ms.
+//! - PLOC reads the padded boxes from the triangles when it needs them
+//!   (`ploc::PaddedTriangles`) instead of writing a 32 MB array first, and
+//!   its searches run in AVX lanes (helper-29, `ploc.rs`: the distance-6
+//!   search 234.6 M → 17.4 M instructions, the whole `render info` −8.4 %).
+//! - Tried and dropped: the reinsertion's searches interleaved, 8 or 3 per
+//!   thread round-robin with each pushed node prefetched (as the ray walks
+//!   of `bvh.rs`): slower, best 67 → 83 ms (8) and 50 → 57 ms (3); the
+//!   searches are compute-bound (callgrind: 362 M instructions, ≈ 1,460 per
+//!   search), and switching between them costs more than the misses it hides.
+//!
+//! `render info` build_seconds, the session's first binary against the last,
+//! 16 alternating rounds (the machine in its slow state): best 255 → 224 ms,
+//! median 312 → 260 ms, the new one faster in 13 of 16 (median difference
+//! −33 ms); `tools/peers/build_vs_embree.py --mode warm --rounds 6`, four
+//! blocks of the last binary against Embree in the same minutes: 1.15–1.55×
+//! best to best, 1.04–1.16× median to median (the first binary's two blocks:
+//! 1.14× / 1.12× and 1.87× / 1.66×); `--mode cold`: 1.47× / 1.12×, bunny
+//! 0.99× / 1.14×. Still missed best to best.
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
