@@ -265,7 +265,10 @@
 //! blocks of the last binary against Embree in the same minutes: 1.15–1.55×
 //! best to best, 1.04–1.16× median to median (the first binary's two blocks:
 //! 1.14× / 1.12× and 1.87× / 1.66×); `--mode cold`: 1.47× / 1.12×, bunny
-//! 0.99× / 1.14×. Still missed best to best.
+//! 0.99× / 1.14×. Still missed best to best. 20 more alternating rounds at
+//! 02:21: best 217 → 179 ms, median 267 → 234 ms (14 of 20; bunny 18.1 →
+//! 16.6 / 22.5 → 18.7 ms, 19 of 20); `render bench` (in process, best of 3):
+//! the 1,002,528-triangle generated mesh 0.195 → 0.143 s, 4 M 1.09 → 0.805 s.
 //!
 //! # Presets: build time against tree quality
 //!
