@@ -559,9 +559,11 @@ pub(crate) unsafe fn avx_node_lanes(
     }
 }
 
-/// The node-test implementation a BVH traverses with, detected once at build.
+/// The node-test implementation a BVH traverses with, detected once at build
+/// (also the tiers of PLOC's search, `build/ploc.rs`, where `Avx2` runs the
+/// AVX search).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Isa {
+pub(crate) enum Isa {
     Portable,
     #[cfg(target_arch = "x86_64")]
     Avx,
@@ -571,7 +573,7 @@ enum Isa {
 }
 
 impl Isa {
-    fn detect() -> Self {
+    pub(crate) fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
@@ -586,7 +588,7 @@ impl Isa {
 
     /// The tiers this CPU runs (for the tests).
     #[cfg(test)]
-    fn supported() -> Vec<Isa> {
+    pub(crate) fn supported() -> Vec<Isa> {
         let mut isas = vec![Isa::Portable];
         #[cfg(target_arch = "x86_64")]
         {

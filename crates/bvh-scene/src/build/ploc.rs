@@ -41,7 +41,8 @@
 //! 32 MB array of padded boxes written first (the same bits; the tests that
 //! compare with obvhs' builder pass it the stored boxes).
 //!
-//! Search (2026-12-25): with AVX (detected at run time, [`Isa`]) the
+//! Search (2026-12-25): with AVX (detected at run time, `bvh.rs`' `Isa`;
+//! its AVX2 tier runs the same AVX search: only float lanes are needed) the
 //! nearest-neighbour searches run eight clusters at a time in vector lanes
 //! (`avx`), each lane the portable search's float operations on the same
 //! operands in the same order, so the same costs bit for bit and the same
@@ -73,6 +74,7 @@ use std::{
 };
 
 use super::tree::{Node, Tree};
+use crate::bvh::Isa;
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3A, Vec4};
 use obvhs::{
@@ -365,40 +367,6 @@ fn cost(clusters: &[Cluster], lo: usize, hi: usize) -> f32 {
     clusters[lo].aabb().union(&clusters[hi].aabb()).half_area()
 }
 
-/// The search kernels, detected once per build (the pattern of `bvh.rs`'s
-/// `Isa`): AVX only needs its float lanes here, so AVX2 adds nothing.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Isa {
-    Portable,
-    #[cfg(target_arch = "x86_64")]
-    Avx,
-}
-
-impl Isa {
-    fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx") {
-                return Isa::Avx;
-            }
-        }
-        Isa::Portable
-    }
-
-    /// The tiers this CPU runs (for the tests).
-    #[cfg(test)]
-    fn supported() -> Vec<Isa> {
-        let mut isas = vec![Isa::Portable];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx") {
-                isas.push(Isa::Avx);
-            }
-        }
-        isas
-    }
-}
-
 /// Each cluster's nearest neighbour within `R` positions by the half area of
 /// their union (PLOC's "nearest neighbour search", Meister & Bittner §4.2), as
 /// an offset. Ties go to the later candidate in index order (obvhs' `<=`).
@@ -410,9 +378,9 @@ fn search<const R: usize>(clusters: &[Cluster], best: &mut [i8], isa: Isa) {
         .enumerate()
         .for_each(|(chunk, best)| match isa {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX
-            // (`Isa::detect`, `Isa::supported`).
-            Isa::Avx => unsafe { avx::search::<R>(clusters, chunk * CHUNK, best) },
+            // SAFETY: `Isa::Avx` and `Isa::Avx2` are only detected on CPUs
+            // with AVX (`Isa::detect`, `Isa::supported`).
+            Isa::Avx | Isa::Avx2 => unsafe { avx::search::<R>(clusters, chunk * CHUNK, best) },
             Isa::Portable => search_portable::<R>(clusters, chunk * CHUNK, best),
         });
 }
@@ -653,9 +621,9 @@ fn search_1(clusters: &[Cluster], best: &mut [i8], isa: Isa) {
         .enumerate()
         .for_each(|(chunk, best)| match isa {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `Isa::Avx` is only detected on CPUs with AVX
-            // (`Isa::detect`, `Isa::supported`).
-            Isa::Avx => unsafe { avx::search::<1>(clusters, chunk * CHUNK, best) },
+            // SAFETY: `Isa::Avx` and `Isa::Avx2` are only detected on CPUs
+            // with AVX (`Isa::detect`, `Isa::supported`).
+            Isa::Avx | Isa::Avx2 => unsafe { avx::search::<1>(clusters, chunk * CHUNK, best) },
             Isa::Portable => search_1_portable(clusters, chunk * CHUNK, best),
         });
 }

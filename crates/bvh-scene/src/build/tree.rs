@@ -153,7 +153,7 @@ impl Tree {
 
     #[inline(always)]
     pub(crate) fn nodes_mut(&mut self) -> &mut [Node] {
-        &mut bytemuck::cast_slice_mut::<Pair, Node>(&mut self.pairs)[1..1 + self.len]
+        self.split_mut().0
     }
 
     /// The nodes and the parent links, both writable.
