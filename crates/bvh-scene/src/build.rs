@@ -269,6 +269,12 @@
 //! 02:21: best 217 → 179 ms, median 267 → 234 ms (14 of 20; bunny 18.1 →
 //! 16.6 / 22.5 → 18.7 ms, 19 of 20); `render bench` (in process, best of 3):
 //! the 1,002,528-triangle generated mesh 0.195 → 0.143 s, 4 M 1.09 → 0.805 s.
+//! In a quiet minute (02:36, `build_vs_embree.py --mode warm --rounds 8`):
+//! sphere 0.170 / 0.183 s against Embree's 0.133 / 0.157 s (1.28× / 1.16×),
+//! bunny 1.00× / 1.02×; the first binary next: 1.31× / 1.13×, bunny 1.40× /
+//! 1.26×. Also tried then: prefetching both split children's pairs in
+//! `children` and the grandchildren in `primitives` (emission 34.3 / 36.3 →
+//! 33.2 / 35.2 ms, then 31.9 / 35.7 → 32.4 / 34.2: within the noise, not kept).
 //!
 //! # Presets: build time against tree quality
 //!
