@@ -372,28 +372,13 @@ pub(crate) fn params(preset: BuildPreset) -> BvhBuildParams {
 /// `4u·(C + D)` with `C` the largest coordinate magnitude and `D` the scene
 /// diagonal. Padding boxes by twice that, `8u·(C + D)`, puts the true hit point
 /// strictly inside every slab by more than the rounding error. Scale-aware: it
-/// grows with the coordinates, as the error does.
-fn box_padding(aabbs: &[Aabb]) -> f32 {
-    padding(
-        aabbs
-            .par_iter()
-            .copied()
-            .reduce(Aabb::empty, |a, b| a.union(&b)),
-    )
-}
-
-/// [`box_padding`] of the boxes of `triangles`, none stored.
-fn triangle_padding(triangles: &[Triangle]) -> f32 {
-    padding(
-        triangles
-            .par_iter()
-            .map(Triangle::aabb)
-            .reduce(Aabb::empty, |a, b| a.union(&b)),
-    )
-}
-
-/// [`box_padding`] of boxes whose union is `bounds`.
-fn padding(bounds: Aabb) -> f32 {
+/// grows with the coordinates, as the error does. The boxes are those of
+/// `triangles`, reduced as computed (none stored).
+fn box_padding(triangles: &[Triangle]) -> f32 {
+    let bounds = triangles
+        .par_iter()
+        .map(Triangle::aabb)
+        .reduce(Aabb::empty, |a, b| a.union(&b));
     let c = bounds.min.abs().max(bounds.max.abs()).max_element();
     let d = bounds.diagonal().length();
     let u = f32::EPSILON / 2.0;
@@ -462,7 +447,7 @@ fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Tr
         // computed as read.
         let boxes = ploc::PaddedTriangles {
             triangles,
-            pad: triangle_padding(triangles),
+            pad: box_padding(triangles),
         };
         return ploc::build(
             &boxes,
@@ -472,7 +457,7 @@ fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Tr
         );
     }
     let mut aabbs: Vec<Aabb> = triangles.par_iter().map(Triangle::aabb).collect();
-    let pad = box_padding(&aabbs);
+    let pad = box_padding(triangles);
     if config.pre_split {
         let (mut largest_half_area, mut avg_area) = (0.0f32, 0.0f32);
         for aabb in &aabbs {
@@ -553,7 +538,7 @@ fn bvh2_with(triangles: &[Triangle], preset: BuildPreset, which: Reinsert) -> Bv
     );
     let ratio =
         config.reinsertion_batch_ratio * config.post_collapse_reinsertion_batch_ratio_multiplier;
-    if ratio > 0.0 && !bvh2.nodes.is_empty() && !bvh2.nodes[0].is_leaf() {
+    if ratio > 0.0 {
         let mut tree = Tree::from_obvhs(&bvh2);
         reinsert_with(&mut tree, ratio, which);
         bvh2 = tree.to_obvhs();
