@@ -41,6 +41,26 @@
 //! 32 MB array of padded boxes written first (the same bits; the tests that
 //! compare with obvhs' builder pass it the stored boxes).
 //!
+//! Huge pages (2026-12-25, later): every PLOC buffer of 4 MiB or more (the
+//! node array, the primitive indices, the parent links, the Morton codes and
+//! both cluster buffers: ≈ 140 MB for 10⁶ triangles) is advised to
+//! transparent huge pages before it is first written
+//! ([`crate::bvh::advise_huge_pages`]), as Embree 4.4 advises its build
+//! memory (`strace` of `embree_rays.py run` on the sphere: `madvise(…,
+//! MADV_HUGEPAGE)` on 43 blocks up to its 128 MB arena, after a failed
+//! `MAP_HUGETLB`). On this VM a fresh 4 KiB page costs 2.0–2.9 µs however
+//! it is touched (a C probe, 64 MB: touched, `MADV_POPULATE_WRITE`, after
+//! another process freed 1.2 GB), a 2 MiB page 0.06–0.5 ms when the guest
+//! has huge pages at hand (≈ 10× less per byte) but 3–5 ms when it must
+//! have them backed anew (≈ 2–4× more: the first huge-page program after
+//! another process's memory was returned): the same trade Embree makes.
+//! PLOC's page faults (`getrusage` around it, the sphere): 33.1 k → 1.9 k;
+//! the whole `render info` 73.7 k → 42.5 k. Its time, back-to-back builds
+//! (blocks of 5, the first of each dropped, 3 blocks per binary, load ≈ 3,
+//! best / median): 116.8 / 128.4 → 78.5 / 82.6 ms; the build 296.6 / 315.7
+//! → 251.1 / 263.9 ms. The trees are the same (`render rays` hit files
+//! byte-identical, sphere and bunny).
+//!
 //! Search (2026-12-25): with AVX (detected at run time, `bvh.rs`' `Isa`;
 //! its AVX2 tier runs the same AVX search: only float lanes are needed) the
 //! nearest-neighbour searches run eight clusters at a time in vector lanes
@@ -74,7 +94,7 @@ use std::{
 };
 
 use super::tree::{Node, Tree};
-use crate::bvh::Isa;
+use crate::bvh::{Isa, advise_huge_pages};
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3A, Vec4};
 use obvhs::{
@@ -246,7 +266,12 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
     if n == 0 {
         return bvh;
     }
-    bvh.primitive_indices = (0..n as u32).into_par_iter().collect();
+    // Every buffer of 4 MiB or more in huge pages (module doc, "Huge pages").
+    bvh.primitive_indices = Vec::with_capacity(n);
+    advise_huge_pages(&bvh.primitive_indices);
+    (0..n as u32)
+        .into_par_iter()
+        .collect_into_vec(&mut bvh.primitive_indices);
 
     // Morton codes of the box centres in the unit cube of the scene's box
     // (obvhs' mapping, in f64), sorted.
@@ -256,7 +281,9 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
         .reduce(Aabb::empty, |a, b| a.union(&b));
     let scale = 1.0 / total.diagonal().as_dvec3();
     let offset = -total.min.as_dvec3() * scale;
-    let mut mortons: Vec<Morton> = (0..n)
+    let mut mortons: Vec<Morton> = Vec::with_capacity(n);
+    advise_huge_pages(&mortons);
+    (0..n)
         .into_par_iter()
         .map(|index| {
             let centre: DVec3 = aabbs.get(index).center().as_dvec3() * scale + offset;
@@ -265,27 +292,37 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
                 index: index as u64,
             }
         })
-        .collect();
+        .collect_into_vec(&mut mortons);
+    // rayon's sort, as obvhs (the order of equal codes is its own: 10,184
+    // pairs of them on the 10⁶-triangle sphere). `rdst`'s parallel radix
+    // sort of the same 16-byte records was slower here: 70–109 ms against
+    // 40–47 ms, 5 alternating builds on a loaded machine (2026-12-25).
     mortons.par_sort_unstable_by_key(|m| m.code);
 
-    let mut current: Vec<Cluster> = mortons
+    let mut current: Vec<Cluster> = Vec::with_capacity(n);
+    advise_huge_pages(&current);
+    mortons
         .par_iter()
         .map(|m| Cluster::leaf(&aabbs.get(m.index as usize), m.index as u32))
-        .collect();
+        .collect_into_vec(&mut current);
     // The codes are spent: `next` can take their memory, already faulted in
     // (see the module doc), written in parallel.
     drop(mortons);
     let mut next: Vec<Cluster> = Vec::with_capacity(n);
+    advise_huge_pages(&next);
     next.par_extend(rayon::iter::repeat_n(Cluster::default(), n));
     let mut best = vec![0i8; n];
     // Written by the merges (each node's parent link when the parent is
     // written), the reinsertion's `init_parents_if_uninit` then has nothing to
     // do.
     let parents: Vec<AtomicU32> = if with_parents {
+        let mut parents = Vec::with_capacity(bvh.nodes().len());
+        advise_huge_pages(&parents);
         (0..bvh.nodes().len())
             .into_par_iter()
             .map(|_| AtomicU32::new(0))
-            .collect()
+            .collect_into_vec(&mut parents);
+        parents
     } else {
         Vec::new()
     };
