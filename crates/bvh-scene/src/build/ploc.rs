@@ -94,7 +94,7 @@ use std::{
 };
 
 use super::tree::{Node, Tree};
-use crate::bvh::{Isa, advise_huge_pages};
+use crate::bvh::{Isa, advise_huge_pages, prefetch};
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3A, Vec4};
 use obvhs::{
@@ -222,7 +222,13 @@ pub(crate) fn build<B: Boxes + ?Sized>(
 pub(crate) trait Boxes: Sync {
     fn len(&self) -> usize;
     fn get(&self, i: usize) -> Aabb;
+    /// Starts loading what [`Boxes::get`] of `i` reads.
+    #[inline(always)]
+    fn prefetch(&self, _i: usize) {}
 }
+
+/// How far ahead (in Morton order) the leaf clusters' gather prefetches.
+const GATHER_AHEAD: usize = 16;
 
 impl Boxes for [Aabb] {
     fn len(&self) -> usize {
@@ -247,6 +253,15 @@ pub(crate) struct PaddedTriangles<'a> {
 impl Boxes for PaddedTriangles<'_> {
     fn len(&self) -> usize {
         self.triangles.len()
+    }
+
+    #[inline(always)]
+    fn prefetch(&self, i: usize) {
+        // 48 bytes at a 16-byte alignment: one or two lines.
+        if let Some(t) = self.triangles.get(i) {
+            prefetch(&t.v0);
+            prefetch(&t.v2);
+        }
     }
 
     #[inline(always)]
@@ -301,9 +316,20 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
 
     let mut current: Vec<Cluster> = Vec::with_capacity(n);
     advise_huge_pages(&current);
+    // In Morton order the primitives are read at random: each one's box
+    // is requested `GATHER_AHEAD` records before it is needed. (PLOC on the
+    // sphere, back-to-back builds, 3 blocks of 4 per binary, load ≈ 3,
+    // best / median ms: 94.2 / 119.5 → 87.9 / 102.9, then 90.4 / 98.5 →
+    // 78.8 / 95.5.)
     mortons
         .par_iter()
-        .map(|m| Cluster::leaf(&aabbs.get(m.index as usize), m.index as u32))
+        .enumerate()
+        .map(|(i, m)| {
+            if let Some(ahead) = mortons.get(i + GATHER_AHEAD) {
+                aabbs.prefetch(ahead.index as usize);
+            }
+            Cluster::leaf(&aabbs.get(m.index as usize), m.index as u32)
+        })
         .collect_into_vec(&mut current);
     // The codes are spent: `next` can take their memory, already faulted in
     // (see the module doc), written in parallel.
