@@ -15,6 +15,31 @@
 //! obvhs' depth-first one (a node's internal children contiguous, allocated when
 //! the node is emitted), whatever the thread count.
 //!
+//! The emission is a depth-first walk of a BVH2 in PLOC's merge order, not in
+//! depth-first order: each wide node waits for its chain of distributed splits
+//! and its leaf children's primitives, one cache miss after the other. Below
+//! the forks it loads the next levels breadth first ([`Emitter::prefetch_below`],
+//! as the cost pass's first sweep does). Measured on the 10⁶-triangle sphere
+//! (`render info`, alternating rounds, best/median, on a loaded machine: load
+//! average 4–6, another helper compiling; wall ms and process CPU ms of the
+//! phase): 1 thread, emission wall 74.6/77.6 → 59.3/66.0 (8 rounds), CPU
+//! 61.5/70.2 → 55.3/56.6 and 84.9/91.5 → 71.5/79.0 in earlier rounds; 2
+//! threads, CPU 63.2/67.2 → 52.5/55.0, 73.5/83.7 → 64.7/67.2, wall 73.0/95.2
+//! → 62.2/87.1 (12 rounds). It costs instructions: the emission 271 M → 307 M
+//! (callgrind, 1 thread). 512 pairs every 2 wide levels, 8192 every 4, and a
+//! second pass prefetching the leaves' triangles measured the same within the
+//! noise.
+//!
+//! Tried and lost (cost pass, same decisions): the seven split searches as
+//! SSE lanes (lane d the best split of d + 2 slots, strict `<` in ascending k:
+//! the same first minimum, NaN never winning) ran 55.0/58.5 → 67.2/73.5 ms on
+//! 1 thread: LLVM already compiles the scalar loops to branch-free `minss` and
+//! `cmova` (≈ 380 instructions per inner node), and the shuffles and the 16-
+//! lane padded copy of the right child's costs made it 71 M instructions more.
+//! One push per node kind in `cost_serial` (instead of one after the three,
+//! which copies each 160-byte table from the stack, ≈ 50 instructions a node)
+//! gave +2.8 M instructions: LLVM merged the pushes again.
+//!
 //! The tests check the emission against `convert/cwbvh.rs` (test-only), the
 //! emission into obvhs'
 //! `CwBvh` format, which itself reproduces obvhs' `bvh2_to_cwbvh` bit for bit.
@@ -59,6 +84,13 @@ const NONE: u8 = 7;
 /// stealing on any core count here, few enough that forking costs nothing
 /// measurable.
 const PAR_DEPTH: u32 = 10;
+/// The emission's breadth-first prefetch ([`Emitter::prefetch_below`]): at
+/// most this many BVH2 sibling pairs, 13 levels of a balanced tree, ≈ 400 KB of
+/// lines (pairs, their decisions, primitive indices; the cores' L2 is 1 MB)…
+const PREFETCH_PAIRS: usize = 2048;
+/// … started again this many wide levels below the last one (a wide level
+/// spans about three BVH2 levels).
+const PREFETCH_LEVELS: u32 = 3;
 
 fn pack(kind: u8, left: u8, right: u8) -> u8 {
     kind | (left.min(NONE) << 2) | (right.min(NONE) << 5)
@@ -586,7 +618,7 @@ pub(super) fn bvh2_to_wide(
         packets: Region::new(&mut packets, 0),
     };
     let depth;
-    (root_node[0], depth) = emitter.node(0, &mut dest, true);
+    (root_node[0], depth) = emitter.node(0, &mut dest, true, PREFETCH_LEVELS);
     debug_assert!(dest.is_empty(), "the counts disagree with the emission");
     Wide {
         nodes,
@@ -690,7 +722,15 @@ impl Emitter<'_> {
     /// returns the node (its slot is its parent's to write) and the subtree's
     /// depth. `recorded`: `id` is among the recorded top nodes (otherwise so
     /// are none of its descendants), so its children's subtrees may be.
-    fn node(&self, id: usize, dest: &mut Dest<'_>, recorded: bool) -> (WideNode, usize) {
+    /// `since`: wide levels since the last [`Self::prefetch_below`] above `id`
+    /// ([`PREFETCH_LEVELS`] if none).
+    fn node(
+        &self,
+        id: usize,
+        dest: &mut Dest<'_>,
+        recorded: bool,
+        since: u32,
+    ) -> (WideNode, usize) {
         let conv = self.conv;
         let mut children = [u32::MAX; 8];
         let mut count = 0;
@@ -757,30 +797,73 @@ impl Emitter<'_> {
                 .into_par_iter()
                 .map(|(c, mut sub, slot)| {
                     let depth;
-                    (*slot, depth) = self.node(c, &mut sub, true);
+                    (*slot, depth) = self.node(c, &mut sub, true, PREFETCH_LEVELS);
                     debug_assert!(sub.is_empty(), "the counts disagree with the emission");
                     depth
                 })
                 .max()
         } else {
-            // Each inner child's children and their decisions, read when
-            // that child is emitted: after its elder siblings' subtrees.
-            for &c in inner {
-                let first = conv.nodes[c].first_index() as usize;
-                prefetch_pair(conv.nodes, first);
-                prefetch(&conv.decisions[first]);
-            }
+            // The inner children's subtrees, breadth first, or at least each
+            // one's children and their decisions, read when that child is
+            // emitted: after its elder siblings' subtrees.
+            let since = if since + 1 >= PREFETCH_LEVELS {
+                self.prefetch_below(inner);
+                0
+            } else {
+                for &c in inner {
+                    let first = conv.nodes[c].first_index() as usize;
+                    prefetch_pair(conv.nodes, first);
+                    prefetch(&conv.decisions[first]);
+                }
+                since + 1
+            };
             inner
                 .iter()
                 .zip(block.items.iter_mut())
                 .map(|(&c, slot)| {
                     let depth;
-                    (*slot, depth) = self.node(c, dest, recorded);
+                    (*slot, depth) = self.node(c, dest, recorded, since);
                     depth
                 })
                 .max()
         };
         (node, depth.unwrap_or(0) + 1)
+    }
+
+    /// Starts loading the BVH2 below the inner nodes `roots`, breadth first,
+    /// at most [`PREFETCH_PAIRS`] sibling pairs: each pair, its decisions, and
+    /// a leaf's primitive indices, so that the serial emission below finds
+    /// them cached. The emission's own walk is depth first through a BVH2 in
+    /// PLOC's merge order: each wide node waits for its `children` chain (a
+    /// BVH2 level per distributed split) and its leaf children's
+    /// `primitives` chains, one cache miss after the other, a prefetch only
+    /// one level ahead; this walk has a whole level's misses in flight
+    /// together, as [`Converter::cost_serial`]'s first sweep does. Only a
+    /// hint: nothing is written.
+    fn prefetch_below(&self, roots: &[usize]) {
+        let conv = self.conv;
+        let mut queue: Vec<u32> = Vec::with_capacity(PREFETCH_PAIRS);
+        for &r in roots {
+            let first = conv.nodes[r].first_index();
+            prefetch_pair(conv.nodes, first as usize);
+            prefetch(&conv.decisions[first as usize]);
+            queue.push(first);
+        }
+        let mut i = 0;
+        while i < queue.len() && queue.len() + 2 <= PREFETCH_PAIRS {
+            let l = queue[i] as usize;
+            i += 1;
+            for node in &conv.nodes[l..l + 2] {
+                let first = node.first_index();
+                if node.is_leaf() {
+                    prefetch(&conv.primitive_indices[first as usize]);
+                } else {
+                    prefetch_pair(conv.nodes, first as usize);
+                    prefetch(&conv.decisions[first as usize]);
+                    queue.push(first);
+                }
+            }
+        }
     }
 
     /// Emits `prims` (the primitives under one BVH2 node) as one leaf: their
