@@ -343,7 +343,17 @@ impl<'a> Converter<'a> {
         // The costs, pushed in reverse order: entry `k` of `order` at `n − 1 − k`.
         let n = order.len();
         let mut costs: Vec<Cost> = Vec::with_capacity(n);
-        for &(id, first) in order.iter().rev() {
+        for (k, &(id, first)) in order.iter().enumerate().rev() {
+            // The node four entries on, into L1 (the first sweep brought the
+            // subtree's lines into L2). Measured on the sphere, 1 thread, 10–16
+            // alternating rounds, three times: the cost pass 54.3/57.6 →
+            // 52.3/54.0, 53.2/56.3 → 50.8/53.3, 49.8/53.5 → 48.4/52.3 ms
+            // (best/median), though 28 M instructions more (callgrind, the
+            // conversion 810 M → 838 M); 2, 8 and 16 entries on measured no
+            // better.
+            if k >= 4 {
+                prefetch(&self.nodes[order[k - 4].0 as usize]);
+            }
             let id = id as usize;
             let node = &self.nodes[id];
             let half_area = node.aabb().half_area();
