@@ -25,7 +25,26 @@
 //!   (`for_each_init`), with the same bounded-stack behaviour (see [`Stack`]);
 //! - obvhs clears the whole `touched` array (one flag per node) before each of
 //!   the 16 passes; here only the flags the last pass set are cleared;
-//! - the candidates' half areas are computed in parallel.
+//! - the candidates' half areas are computed in parallel;
+//! - the search ([`find_reinsertion_fast`]) visits obvhs' nodes in obvhs'
+//!   order with obvhs' comparisons, but does not push the children that
+//!   obvhs' pop would prune anyway (the pruning test already holds at the
+//!   push, and the best gain only grows), and visits the second child
+//!   directly instead of pushing and popping it; where obvhs' bounded stack
+//!   could overflow it defers to the exact port ([`find_reinsertion_exact`]).
+//!
+//! 2026-12-25 (helper-30), the fast search: callgrind, sphere-1m Medium, 1
+//! thread: the 248,308 searches 700.6 M → 481.3 M instructions (2,822 →
+//! 1,938 per search; of obvhs' 13.0 M pops, 8.2 M were pruned at once, and
+//! 4.8 M nodes are evaluated), the whole `optimize` 795.7 M → 576.4 M, the
+//! whole `render info` 2,886.9 M → 2,703.8 M. Timed (temporary `Instant`s,
+//! 10 alternating rounds, load 5–7 from other builds and benchmarks: noisy),
+//! the searches best / median 67.6 / 98.0 → 59.8 / 79.8 ms on 1 thread,
+//! 57.6 / 98.4 → 47.1 / 82.2 ms on 2. Tried and dropped on the way: computing
+//! each pushed pair's four half areas at the push in SSE lanes, as ideas go:
+//! it evaluates every pushed node, pruned or not (2.6× the evaluations),
+//! 971 M instructions. The trees are obvhs' (the tests) and the `render
+//! rays` hit files byte-identical (sphere, bunny, random rays).
 //!
 //! Measured (sphere-1m, 2 threads, load ~5): parent links 15 ms (obvhs'
 //! parallel `init_parents`; since 2026-12-24 our PLOC writes them during its
@@ -126,10 +145,10 @@ impl Passes {
             .par_iter_mut()
             .zip(candidates.par_iter())
             .for_each_init(
-                || Stack::new(capacity),
-                |stack, (reinsertion, candidate)| {
+                || Search::new(capacity),
+                |search, (reinsertion, candidate)| {
                     *reinsertion =
-                        find_reinsertion(nodes, parents, candidate.node_id as usize, stack)
+                        find_reinsertion(nodes, parents, candidate.node_id as usize, search)
                 },
             );
         // The same sort as obvhs (rayon's pdqsort; its order of equal gains
@@ -255,6 +274,155 @@ impl Stack {
     }
 }
 
+/// The search state of one rayon worker, reused across searches.
+struct Search {
+    /// [`find_reinsertion_fast`]'s stack.
+    stack: Vec<Pending>,
+    /// The deepest level below a search's starting node at which obvhs'
+    /// stack cannot overflow (see [`find_reinsertion_fast`]).
+    depth_limit: u32,
+    /// obvhs' stack, for [`find_reinsertion_exact`].
+    exact: Stack,
+}
+
+impl Search {
+    fn new(capacity: Capacity) -> Self {
+        let (n, depth_limit) = match capacity {
+            Capacity::Saturating(n) => (n, n.saturating_sub(3) as u32),
+            Capacity::Growing(n) => (n, u32::MAX),
+        };
+        Search {
+            stack: Vec::with_capacity(n),
+            depth_limit,
+            exact: Stack::new(capacity),
+        }
+    }
+}
+
+/// A node [`find_reinsertion_fast`] will visit: obvhs' stack entry (decrease
+/// so far, node id) and the node's depth below the search's starting node.
+#[derive(Clone, Copy)]
+struct Pending {
+    area_diff: f32,
+    id: u32,
+    depth: u32,
+}
+
+/// The best move of node `node_id`: [`find_reinsertion_exact`]'s result,
+/// found with less work, or the exact search's when the fast one cannot
+/// vouch for it.
+fn find_reinsertion(
+    nodes: &[Node],
+    parents: &[u32],
+    node_id: usize,
+    search: &mut Search,
+) -> Reinsertion {
+    find_reinsertion_fast(nodes, parents, node_id, search)
+        .unwrap_or_else(|| find_reinsertion_exact(nodes, parents, node_id, &mut search.exact))
+}
+
+/// [`find_reinsertion_exact`]'s walk without the stack traffic that cannot
+/// change its result:
+/// - obvhs pushes both children of every inner node it visits, with the same
+///   decrease `child_area`, and its pop skips an entry if
+///   `child_area − SA(A) <= best` (the best decrease so far). `best` never
+///   decreases, so when the test holds already at the push, both pops will
+///   skip: the children are not pushed (the same test, same operands, so NaN
+///   behaves as in obvhs: not pruned);
+/// - the second child, which obvhs pops right after pushing it, is visited
+///   directly, without its pop test (it just passed it with the same `best`).
+///
+/// The nodes visited, their order and the comparisons on them are obvhs'.
+/// What obvhs' bounded stack would do differently is lose pushes when full;
+/// it holds at most `D + 2` entries while the deepest pushed node is `D`
+/// levels below the start (one pending sibling per level, two at the top),
+/// so `None` (let the exact search decide) if a visited inner node's
+/// children lie deeper than `depth_limit` (`capacity − 3`; never on our
+/// trees, whose depth is far below obvhs' 96-level bound).
+fn find_reinsertion_fast(
+    nodes: &[Node],
+    parents: &[u32],
+    node_id: usize,
+    search: &mut Search,
+) -> Option<Reinsertion> {
+    let (stack, depth_limit) = (&mut search.stack, search.depth_limit);
+    let mut best = Reinsertion {
+        from: node_id as u32,
+        to: 0,
+        area_diff: 0.0,
+    };
+    let aabb = nodes[node_id].aabb();
+    let node_area = aabb.half_area();
+    let parent_id = parents[node_id] as usize;
+    let mut area_diff = nodes[parent_id].aabb().half_area();
+    let mut sibling_id = Node::sibling(node_id);
+    let mut pivot_bbox = nodes[sibling_id].aabb();
+    let mut pivot_id = parent_id;
+    stack.clear();
+    loop {
+        let mut next = Some(Pending {
+            area_diff,
+            id: sibling_id as u32,
+            depth: 0,
+        });
+        // Whether `next` still has its pop test to pass.
+        let mut test = true;
+        while let Some(top) = next {
+            if test && top.area_diff - node_area <= best.area_diff {
+                next = stack.pop();
+                continue;
+            }
+            let dst = &nodes[top.id as usize];
+            let merged_area = dst.aabb().union(&aabb).half_area();
+            let reinsert_area = top.area_diff - merged_area;
+            if reinsert_area > best.area_diff {
+                best.to = top.id;
+                best.area_diff = reinsert_area;
+            }
+            if !dst.is_leaf() {
+                let depth = top.depth + 1;
+                if depth > depth_limit {
+                    return None;
+                }
+                let child_area = reinsert_area + dst.aabb().half_area();
+                // obvhs' pop test, as written (NaN: not pruned).
+                let pruned = child_area - node_area <= best.area_diff;
+                if !pruned {
+                    let first = dst.first_index();
+                    stack.push(Pending {
+                        area_diff: child_area,
+                        id: first,
+                        depth,
+                    });
+                    next = Some(Pending {
+                        area_diff: child_area,
+                        id: first + 1,
+                        depth,
+                    });
+                    test = false;
+                    continue;
+                }
+            }
+            next = stack.pop();
+            test = true;
+        }
+        if pivot_id != parent_id {
+            pivot_bbox = pivot_bbox.union(&nodes[sibling_id].aabb());
+            area_diff += nodes[pivot_id].aabb().half_area() - pivot_bbox.half_area();
+        }
+        if pivot_id == 0 {
+            break;
+        }
+        sibling_id = Node::sibling(pivot_id);
+        pivot_id = parents[pivot_id] as usize;
+    }
+    // Beside its own sibling or parent, the node would stay where it is.
+    if best.to == Bvh2Node::get_sibling_id32(best.from) || best.to == parents[best.from as usize] {
+        best = Reinsertion::default();
+    }
+    Some(best)
+}
+
 /// The best move of node `node_id` (§3.1 of the paper, obvhs'
 /// `find_reinsertion`): a branch-and-bound walk over the tree that, for each
 /// ancestor `P_i` of the node, descends into the subtree of `P_i`'s other
@@ -271,7 +439,7 @@ impl Stack {
 /// (the decrease; the root is unchanged). A subtree is pruned when the
 /// decrease so far, minus `SA(A)` (a lower bound of what any node below still
 /// costs), cannot beat the best found.
-fn find_reinsertion(
+fn find_reinsertion_exact(
     nodes: &[Node],
     parents: &[u32],
     node_id: usize,
@@ -516,6 +684,51 @@ mod tests {
         };
         let moved = matches_obvhs(&tris, &[0.02, 0.05, 0.1, 0.2], "bunny");
         assert!(moved > 10_000, "only {moved} nodes changed");
+    }
+
+    /// The fast search finds the exact search's move for every node of a
+    /// reinserted tree wherever it vouches for it, also with stacks small
+    /// enough that obvhs' would overflow (there it defers, and the exact
+    /// search's result differs from the unbounded one's).
+    #[test]
+    fn fast_search_is_exact_search() {
+        let mut tree = ploc_only(&mesh(160, 4000), &params(BuildPreset::Medium), Ploc::Ours);
+        optimize(&mut tree, 0.05);
+        let (nodes, parents) = (tree.nodes(), &tree.parents[..]);
+        let key = |r: Reinsertion| (r.from, r.to, r.area_diff.to_bits());
+        let unbounded: Vec<_> = {
+            let mut exact = Stack::new(Capacity::Growing(1));
+            (1..nodes.len())
+                .map(|id| key(find_reinsertion_exact(nodes, parents, id, &mut exact)))
+                .collect()
+        };
+        for (capacity, deferrals) in [
+            (Capacity::Saturating(4), true),
+            (Capacity::Saturating(8), true),
+            (Capacity::Saturating(96), false),
+            (Capacity::Growing(1), false),
+        ] {
+            let mut search = Search::new(capacity);
+            let mut exact = Stack::new(capacity);
+            let (mut deferred, mut differs) = (0, 0);
+            for id in 1..nodes.len() {
+                let theirs = key(find_reinsertion_exact(nodes, parents, id, &mut exact));
+                differs += usize::from(theirs != unbounded[id - 1]);
+                match find_reinsertion_fast(nodes, parents, id, &mut search) {
+                    Some(ours) => assert_eq!(key(ours), theirs, "node {id}"),
+                    None => deferred += 1,
+                }
+                assert_eq!(
+                    key(find_reinsertion(nodes, parents, id, &mut search)),
+                    theirs
+                );
+            }
+            // Measured: 68 k and 13 k of the 110 k searches deferred, 894 and
+            // 65 of obvhs' results changed by its overflows.
+            assert_eq!(deferred > 0, deferrals, "{deferred} deferred");
+            assert!(deferred < nodes.len() - 1);
+            assert_eq!(differs > 0, deferrals, "{differs} overflows");
+        }
     }
 
     /// The array stack behaves as obvhs' `StackStack` (what `fast_stack!`
