@@ -31,7 +31,9 @@
 //!   obvhs' pop would prune anyway (the pruning test already holds at the
 //!   push, and the best gain only grows), and visits the second child
 //!   directly instead of pushing and popping it; where obvhs' bounded stack
-//!   could overflow it defers to the exact port ([`find_reinsertion_exact`]).
+//!   could overflow it defers to the exact port ([`find_reinsertion_exact`]);
+//!   a visited node's two half areas (with and without `A`) are computed in
+//!   two SIMD lanes at once ([`merged_and_own`]).
 //!
 //! 2026-12-25 (helper-30), the fast search: callgrind, sphere-1m Medium, 1
 //! thread: the 248,308 searches 700.6 M → 481.3 M instructions (2,822 →
@@ -40,7 +42,16 @@
 //! whole `render info` 2,886.9 M → 2,703.8 M. Timed (temporary `Instant`s,
 //! 10 alternating rounds, load 5–7 from other builds and benchmarks: noisy),
 //! the searches best / median 67.6 / 98.0 → 59.8 / 79.8 ms on 1 thread,
-//! 57.6 / 98.4 → 47.1 / 82.2 ms on 2. Tried and dropped on the way: computing
+//! 57.6 / 98.4 → 47.1 / 82.2 ms on 2. Then the two lanes: searches
+//! 481.3 M → 463.2 M instructions (1,865 per search; `optimize` 558.3 M,
+//! `render info` 2,685.7 M); 12 alternating rounds of the first binary, the
+//! previous and this: best / median 68.0 / 83.0, 61.3 / 69.7, 53.5 /
+//! 68.2 ms on 1 thread (a slow state of the machine), 30.3 / 36.2, 26.2 /
+//! 29.9, 24.3 / 29.6 ms on 2 (a fast one); the whole reinsertion 38.0 /
+//! 44.1 → 31.5 / 37.6 ms on 2. Also tried: at most 256 searches per rayon job
+//! (`with_max_len`, against the end-of-pass idling of rayon's ≈ 4 pieces per
+//! pass on 2 threads): faster in 10 of 20 alternating rounds, dropped.
+//! Tried and dropped on the way: computing
 //! each pushed pair's four half areas at the push in SSE lanes, as ideas go:
 //! it evaluates every pushed node, pruned or not (2.6× the evaluations),
 //! 971 M instructions. The trees are obvhs' (the tests) and the `render
@@ -65,6 +76,7 @@
 //! help, the compiler drops it as dead). Flipping bit 30 of the stored words
 //! (normal floats) removed it.
 
+use glam::Vec4;
 use obvhs::bvh2::node::Bvh2Node;
 use rayon::{
     iter::{
@@ -308,6 +320,22 @@ struct Pending {
     depth: u32,
 }
 
+/// `(SA(node ∪ A), SA(node))` for the box `A` in `a_min`, `a_max`: obvhs'
+/// `node.union(A).half_area()` and `node.half_area()`, the same operations
+/// on the same operands (`minps`/`maxps` with the node first, as glam's;
+/// `(dx + dy)·dz + dx·dy`, no FMA), in two lanes at once.
+#[inline(always)]
+fn merged_and_own(node: &Node, a_min: Vec4, a_max: Vec4) -> (f32, f32) {
+    let [min, max]: [Vec4; 2] = bytemuck::cast(*node);
+    let du = max.max(a_max) - min.min(a_min);
+    let dn = max - min;
+    let dx = Vec4::new(du.x, dn.x, 0.0, 0.0);
+    let dy = Vec4::new(du.y, dn.y, 0.0, 0.0);
+    let dz = Vec4::new(du.z, dn.z, 0.0, 0.0);
+    let half_area = (dx + dy) * dz + dx * dy;
+    (half_area.x, half_area.y)
+}
+
 /// The best move of node `node_id`: [`find_reinsertion_exact`]'s result,
 /// found with less work, or the exact search's when the fast one cannot
 /// vouch for it.
@@ -352,6 +380,7 @@ fn find_reinsertion_fast(
         area_diff: 0.0,
     };
     let aabb = nodes[node_id].aabb();
+    let [a_min, a_max]: [Vec4; 2] = bytemuck::cast(nodes[node_id]);
     let node_area = aabb.half_area();
     let parent_id = parents[node_id] as usize;
     let mut area_diff = nodes[parent_id].aabb().half_area();
@@ -373,7 +402,7 @@ fn find_reinsertion_fast(
                 continue;
             }
             let dst = &nodes[top.id as usize];
-            let merged_area = dst.aabb().union(&aabb).half_area();
+            let (merged_area, own_area) = merged_and_own(dst, a_min, a_max);
             let reinsert_area = top.area_diff - merged_area;
             if reinsert_area > best.area_diff {
                 best.to = top.id;
@@ -384,7 +413,7 @@ fn find_reinsertion_fast(
                 if depth > depth_limit {
                     return None;
                 }
-                let child_area = reinsert_area + dst.aabb().half_area();
+                let child_area = reinsert_area + own_area;
                 // obvhs' pop test, as written (NaN: not pruned).
                 let pruned = child_area - node_area <= best.area_diff;
                 if !pruned {
