@@ -51,6 +51,8 @@
 //! 44.1 → 31.5 / 37.6 ms on 2. Also tried: at most 256 searches per rayon job
 //! (`with_max_len`, against the end-of-pass idling of rayon's ≈ 4 pieces per
 //! pass on 2 threads): faster in 10 of 20 alternating rounds, dropped.
+//! `render info` build_seconds (2 threads, 12 alternating rounds, load ~2):
+//! best / median 222.1 / 284.9 → 205.7 / 258.6 ms, faster in 8 of 12.
 //! Tried and dropped on the way: computing
 //! each pushed pair's four half areas at the push in SSE lanes, as ideas go:
 //! it evaluates every pushed node, pruned or not (2.6× the evaluations),
