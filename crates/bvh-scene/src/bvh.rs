@@ -642,8 +642,8 @@ struct Leaves {
 /// → 8.9–9.0; bunny random 3.8–4.1 → 4.0–4.5. Only advice: nothing changes if
 /// the kernel ignores it (THP disabled, `never`), and buffers below 4 MiB are
 /// left alone. Call before the buffer is written, so its pages are faulted in
-/// huge. PLOC advises its own large buffers too (`build/ploc.rs`, "Huge
-/// pages": a fresh 4 KiB page costs ≈ 2.5 µs on this VM).
+/// huge. (Advising the build's own temporaries as well was measured and not
+/// kept: `build/ploc.rs`, "Huge pages".)
 pub(crate) fn advise_huge_pages<T>(v: &Vec<T>) {
     #[cfg(target_os = "linux")]
     {

@@ -22,8 +22,9 @@ mod cli;
 /// `MIMALLOC_ALLOW_THP=0` or `MIMALLOC_ARENA_EAGER_COMMIT=0` cured it), so the
 /// huge pages are off. Renders do not allocate in their inner loops: the
 /// image and the instruction count are unchanged. A library user picks their
-/// own allocator; this is the binary's choice. (The BVH builder advises its
-/// own large buffers to huge pages, as Embree does: `bvh-scene`'s
+/// own allocator; this is the binary's choice. (Huge pages for the BVH
+/// builder's temporaries only, as Embree advises them, were measured again
+/// on 2026-12-25: ≈ 12 % faster warm, ≈ 30–40 % slower cold; `bvh-scene`'s
 /// `build/ploc.rs`, "Huge pages".)
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;

@@ -41,25 +41,29 @@
 //! 32 MB array of padded boxes written first (the same bits; the tests that
 //! compare with obvhs' builder pass it the stored boxes).
 //!
-//! Huge pages (2026-12-25, later): every PLOC buffer of 4 MiB or more (the
-//! node array, the primitive indices, the parent links, the Morton codes and
-//! both cluster buffers: ≈ 140 MB for 10⁶ triangles) is advised to
-//! transparent huge pages before it is first written
-//! ([`crate::bvh::advise_huge_pages`]), as Embree 4.4 advises its build
-//! memory (`strace` of `embree_rays.py run` on the sphere: `madvise(…,
+//! Huge pages (2026-12-25, later; tried, not kept): every PLOC buffer of
+//! 4 MiB or more (the node array, the primitive indices, the parent links,
+//! the Morton codes and both cluster buffers: ≈ 140 MB for 10⁶ triangles)
+//! advised to transparent huge pages before first written
+//! (`crate::bvh::advise_huge_pages`), as Embree 4.4 advises its build memory
+//! (`strace` of `embree_rays.py run` on the sphere: `madvise(…,
 //! MADV_HUGEPAGE)` on 43 blocks up to its 128 MB arena, after a failed
-//! `MAP_HUGETLB`). On this VM a fresh 4 KiB page costs 2.0–2.9 µs however
-//! it is touched (a C probe, 64 MB: touched, `MADV_POPULATE_WRITE`, after
-//! another process freed 1.2 GB), a 2 MiB page 0.06–0.5 ms when the guest
-//! has huge pages at hand (≈ 10× less per byte) but 3–5 ms when it must
-//! have them backed anew (≈ 2–4× more: the first huge-page program after
-//! another process's memory was returned): the same trade Embree makes.
-//! PLOC's page faults (`getrusage` around it, the sphere): 33.1 k → 1.9 k;
-//! the whole `render info` 73.7 k → 42.5 k. Its time, back-to-back builds
-//! (blocks of 5, the first of each dropped, 3 blocks per binary, load ≈ 3,
-//! best / median): 116.8 / 128.4 → 78.5 / 82.6 ms; the build 296.6 / 315.7
-//! → 251.1 / 263.9 ms. The trees are the same (`render rays` hit files
-//! byte-identical, sphere and bunny).
+//! `MAP_HUGETLB`). On this VM a fresh 4 KiB page costs 2.0–2.9 µs however it
+//! is touched (a C probe, 64 MB: touched, `MADV_POPULATE_WRITE`, after
+//! another process freed 1.2 GB), a 2 MiB page 0.06–0.5 ms when the guest has
+//! huge pages at hand (≈ 10× less per byte) but 3–5 ms when they must be
+//! backed anew (≈ 2–4× more; the VM's `kdamond` hands idle memory back).
+//! PLOC's page faults (`getrusage` around it, the sphere): 33.1 k → 1.9 k,
+//! the whole `render info` 73.7 k → 42.5 k; PLOC back to back (blocks of 5,
+//! load ≈ 3, best / median) 116.8 / 128.4 → 78.5 / 82.6 ms. But whole
+//! builds (`tools/peers/build_vs_embree.py`, quiet host, the final code of
+//! the day with and without the advice, best / median s): warm 0.176 /
+//! 0.212 and 0.218 / 0.232 against 0.233 / 0.246 and 0.214 / 0.258, cold
+//! 0.273 / 0.293 against 0.207 / 0.273 (with an earlier binary 0.343 / 0.381
+//! against 0.229 / 0.296): ≈ 12 % faster warm, ≈ 30–40 % slower cold, where a
+//! build in a fresh process after other work usually is. Not kept; probing
+//! the first huge page's cost and falling back to small pages when it is
+//! slow would keep both (not built).
 //!
 //! Search (2026-12-25): with AVX (detected at run time, `bvh.rs`' `Isa`;
 //! its AVX2 tier runs the same AVX search: only float lanes are needed) the
@@ -94,7 +98,7 @@ use std::{
 };
 
 use super::tree::{Node, Tree};
-use crate::bvh::{Isa, advise_huge_pages, prefetch};
+use crate::bvh::{Isa, prefetch};
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3A, Vec4};
 use obvhs::{
@@ -281,12 +285,7 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
     if n == 0 {
         return bvh;
     }
-    // Every buffer of 4 MiB or more in huge pages (module doc, "Huge pages").
-    bvh.primitive_indices = Vec::with_capacity(n);
-    advise_huge_pages(&bvh.primitive_indices);
-    (0..n as u32)
-        .into_par_iter()
-        .collect_into_vec(&mut bvh.primitive_indices);
+    bvh.primitive_indices = (0..n as u32).into_par_iter().collect();
 
     // Morton codes of the box centres in the unit cube of the scene's box
     // (obvhs' mapping, in f64), sorted.
@@ -297,7 +296,6 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
     let scale = 1.0 / total.diagonal().as_dvec3();
     let offset = -total.min.as_dvec3() * scale;
     let mut mortons: Vec<Morton> = Vec::with_capacity(n);
-    advise_huge_pages(&mortons);
     (0..n)
         .into_par_iter()
         .map(|index| {
@@ -315,7 +313,6 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
     mortons.par_sort_unstable_by_key(|m| m.code);
 
     let mut current: Vec<Cluster> = Vec::with_capacity(n);
-    advise_huge_pages(&current);
     // In Morton order the primitives are read at random: each one's box
     // is requested `GATHER_AHEAD` records before it is needed. (PLOC on the
     // sphere, back-to-back builds, 3 blocks of 4 per binary, load ≈ 3,
@@ -335,20 +332,16 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
     // (see the module doc), written in parallel.
     drop(mortons);
     let mut next: Vec<Cluster> = Vec::with_capacity(n);
-    advise_huge_pages(&next);
     next.par_extend(rayon::iter::repeat_n(Cluster::default(), n));
     let mut best = vec![0i8; n];
     // Written by the merges (each node's parent link when the parent is
     // written), the reinsertion's `init_parents_if_uninit` then has nothing to
     // do.
     let parents: Vec<AtomicU32> = if with_parents {
-        let mut parents = Vec::with_capacity(bvh.nodes().len());
-        advise_huge_pages(&parents);
         (0..bvh.nodes().len())
             .into_par_iter()
             .map(|_| AtomicU32::new(0))
-            .collect_into_vec(&mut parents);
-        parents
+            .collect()
     } else {
         Vec::new()
     };

@@ -137,12 +137,8 @@ impl Tree {
     /// `len` zeroed nodes, from zeroed memory (fresh pages are not written
     /// twice).
     fn with_len(len: usize) -> Self {
-        let pairs = bytemuck::zeroed_vec((len + 1).div_ceil(2).max(1));
-        // In huge pages, as PLOC's other buffers (`ploc.rs`, "Huge pages"):
-        // zeroed memory is faulted in when first written, after the advice.
-        crate::bvh::advise_huge_pages(&pairs);
         Tree {
-            pairs,
+            pairs: bytemuck::zeroed_vec((len + 1).div_ceil(2).max(1)),
             len,
             primitive_indices: Vec::new(),
             parents: Vec::new(),
