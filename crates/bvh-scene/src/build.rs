@@ -276,6 +276,26 @@
 //! `children` and the grandchildren in `primitives` (emission 34.3 / 36.3 →
 //! 33.2 / 35.2 ms, then 31.9 / 35.7 → 32.4 / 34.2: within the noise, not kept).
 //!
+//! 2026-12-25, later (the same trees: `render rays` hit files byte-identical
+//! on all six ray sets, the obvhs node-for-node tests pass): the reinsertion's
+//! search no longer pushes children its pops would discard and visits the
+//! second child without a push, with two half areas per node in two SIMD
+//! lanes (helper-30, [`reinsert`]: 700.6 M → 463.2 M instructions for the
+//! 248,308 searches, 2 threads 38.0 / 44.1 → 31.5 / 37.6 ms); the emission
+//! prefetches the BVH2 below its forks breadth first and the cost pass's
+//! second sweep one node ahead (helper-31, [`convert`]: emission CPU
+//! 63.2 / 67.2 → 52.5 / 55.0 ms on 2 threads); PLOC's leaf gather prefetches
+//! the triangles in Morton order ([`ploc`]). Huge pages for PLOC's buffers
+//! were measured and not kept (`ploc.rs`, "Huge pages": ≈ 12 % faster warm,
+//! 30–40 % slower cold). `render info` build_seconds, the session's first
+//! binary against the last, 20 alternating rounds on a quiet host: best
+//! 183.8 → 169.2 ms, median 229.8 → 210.8 ms (16 of 20, −26.5 ms); bunny
+//! 13.2 → 12.4 / 16.6 → 14.2 ms (19 of 20). `build_vs_embree.py --rounds 8`
+//! (04:45–04:47, load ≈ 1): sphere warm 1.29× / 1.05×, 1.05× / 0.83×,
+//! 1.07× / 1.08× (ours 0.161–0.179 s best, Embree 0.138–0.157 s), cold
+//! 0.85× / 1.17×; bunny warm 1.00× / 1.00×, 0.97× / 0.97×, 0.90× / 0.94×,
+//! cold 1.26× / 1.20×. The sphere still misses best to best, by 5–29 %.
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
