@@ -79,7 +79,7 @@
 //! (normal floats) removed it.
 
 use glam::Vec4;
-use obvhs::bvh2::node::Bvh2Node;
+use obvhs::{aabb::Aabb, bvh2::node::Bvh2Node};
 use rayon::{
     iter::{
         IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator,
@@ -384,16 +384,12 @@ fn find_reinsertion_fast(
     let aabb = nodes[node_id].aabb();
     let [a_min, a_max]: [Vec4; 2] = bytemuck::cast(nodes[node_id]);
     let node_area = aabb.half_area();
-    let parent_id = parents[node_id] as usize;
-    let mut area_diff = nodes[parent_id].aabb().half_area();
-    let mut sibling_id = Node::sibling(node_id);
-    let mut pivot_bbox = nodes[sibling_id].aabb();
-    let mut pivot_id = parent_id;
+    let mut up = Ancestors::new(nodes, parents, node_id);
     stack.clear();
     loop {
         let mut next = Some(Pending {
-            area_diff,
-            id: sibling_id as u32,
+            area_diff: up.area_diff,
+            id: up.sibling_id as u32,
             depth: 0,
         });
         // Whether `next` still has its pop test to pass.
@@ -437,21 +433,64 @@ fn find_reinsertion_fast(
             next = stack.pop();
             test = true;
         }
-        if pivot_id != parent_id {
-            pivot_bbox = pivot_bbox.union(&nodes[sibling_id].aabb());
-            area_diff += nodes[pivot_id].aabb().half_area() - pivot_bbox.half_area();
-        }
-        if pivot_id == 0 {
+        if !up.step(nodes, parents) {
             break;
         }
-        sibling_id = Node::sibling(pivot_id);
-        pivot_id = parents[pivot_id] as usize;
     }
-    // Beside its own sibling or parent, the node would stay where it is.
+    Some(unless_in_place(best, parents))
+}
+
+/// The climb of a search from its node `A` to the root (obvhs'
+/// `find_reinsertion`'s outer loop): at each ancestor `P_i`, the subtree of
+/// its other child is searched with the decrease `area_diff` so far (see
+/// [`find_reinsertion_exact`]).
+struct Ancestors {
+    parent_id: usize,
+    pivot_id: usize,
+    /// The root of the subtree to search next.
+    sibling_id: usize,
+    pivot_bbox: Aabb,
+    area_diff: f32,
+}
+
+impl Ancestors {
+    #[inline(always)]
+    fn new(nodes: &[Node], parents: &[u32], node_id: usize) -> Self {
+        let parent_id = parents[node_id] as usize;
+        let sibling_id = Node::sibling(node_id);
+        Ancestors {
+            parent_id,
+            pivot_id: parent_id,
+            sibling_id,
+            pivot_bbox: nodes[sibling_id].aabb(),
+            area_diff: nodes[parent_id].aabb().half_area(),
+        }
+    }
+
+    /// Moves up one ancestor; `false` once the root's subtree was searched.
+    #[inline(always)]
+    fn step(&mut self, nodes: &[Node], parents: &[u32]) -> bool {
+        if self.pivot_id != self.parent_id {
+            self.pivot_bbox = self.pivot_bbox.union(&nodes[self.sibling_id].aabb());
+            self.area_diff += nodes[self.pivot_id].aabb().half_area() - self.pivot_bbox.half_area();
+        }
+        if self.pivot_id == 0 {
+            return false;
+        }
+        self.sibling_id = Node::sibling(self.pivot_id);
+        self.pivot_id = parents[self.pivot_id] as usize;
+        true
+    }
+}
+
+/// `best`, or no move when it would put the node beside its own sibling or
+/// parent, where it already is.
+fn unless_in_place(best: Reinsertion, parents: &[u32]) -> Reinsertion {
     if best.to == Bvh2Node::get_sibling_id32(best.from) || best.to == parents[best.from as usize] {
-        best = Reinsertion::default();
+        Reinsertion::default()
+    } else {
+        best
     }
-    Some(best)
 }
 
 /// The best move of node `node_id` (§3.1 of the paper, obvhs'
@@ -483,14 +522,10 @@ fn find_reinsertion_exact(
     };
     let aabb = nodes[node_id].aabb();
     let node_area = aabb.half_area();
-    let parent_id = parents[node_id] as usize;
-    let mut area_diff = nodes[parent_id].aabb().half_area();
-    let mut sibling_id = Node::sibling(node_id);
-    let mut pivot_bbox = nodes[sibling_id].aabb();
-    let mut pivot_id = parent_id;
+    let mut up = Ancestors::new(nodes, parents, node_id);
     stack.len = 0;
     loop {
-        stack.push((area_diff, sibling_id as u32));
+        stack.push((up.area_diff, up.sibling_id as u32));
         while let Some((top_area_diff, top_sibling_id)) = stack.pop() {
             if top_area_diff - node_area <= best.area_diff {
                 continue;
@@ -508,21 +543,11 @@ fn find_reinsertion_exact(
                 stack.push((child_area, dst.first_index() + 1));
             }
         }
-        if pivot_id != parent_id {
-            pivot_bbox = pivot_bbox.union(&nodes[sibling_id].aabb());
-            area_diff += nodes[pivot_id].aabb().half_area() - pivot_bbox.half_area();
-        }
-        if pivot_id == 0 {
+        if !up.step(nodes, parents) {
             break;
         }
-        sibling_id = Node::sibling(pivot_id);
-        pivot_id = parents[pivot_id] as usize;
     }
-    // Beside its own sibling or parent, the node would stay where it is.
-    if best.to == Bvh2Node::get_sibling_id32(best.from) || best.to == parents[best.from as usize] {
-        best = Reinsertion::default();
-    }
-    best
+    unless_in_place(best, parents)
 }
 
 /// Applies the move `from` → beside `to` (obvhs' `reinsert_node`): `from`'s
