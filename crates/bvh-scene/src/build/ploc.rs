@@ -61,9 +61,13 @@
 //! 0.212 and 0.218 / 0.232 against 0.233 / 0.246 and 0.214 / 0.258, cold
 //! 0.273 / 0.293 against 0.207 / 0.273 (with an earlier binary 0.343 / 0.381
 //! against 0.229 / 0.296): ≈ 12 % faster warm, ≈ 30–40 % slower cold, where a
-//! build in a fresh process after other work usually is. Not kept; probing
-//! the first huge page's cost and falling back to small pages when it is
-//! slow would keep both (not built).
+//! build in a fresh process after other work usually is. Not kept. Also
+//! tried: advising the node array, timing the fault of one huge page 2 MiB
+//! into it, and keeping small pages for everything if that took more than
+//! the 1.3 ms the small pages of 2 MiB cost: the probe took 69–84 µs in every
+//! state, including builds that then ran 0.39–0.53 s (cold) instead of
+//! 0.23–0.24 s: the guest has a few huge pages at hand even when it must
+//! have the rest backed anew, so one fault does not predict the others.
 //!
 //! Search (2026-12-25): with AVX (detected at run time, `bvh.rs`' `Isa`;
 //! its AVX2 tier runs the same AVX search: only float lanes are needed) the
