@@ -299,8 +299,7 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
         .reduce(Aabb::empty, |a, b| a.union(&b));
     let scale = 1.0 / total.diagonal().as_dvec3();
     let offset = -total.min.as_dvec3() * scale;
-    let mut mortons: Vec<Morton> = Vec::with_capacity(n);
-    (0..n)
+    let mut mortons: Vec<Morton> = (0..n)
         .into_par_iter()
         .map(|index| {
             let centre: DVec3 = aabbs.get(index).center().as_dvec3() * scale + offset;
@@ -309,20 +308,19 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
                 index: index as u64,
             }
         })
-        .collect_into_vec(&mut mortons);
+        .collect();
     // rayon's sort, as obvhs (the order of equal codes is its own: 10,184
     // pairs of them on the 10⁶-triangle sphere). `rdst`'s parallel radix
     // sort of the same 16-byte records was slower here: 70–109 ms against
     // 40–47 ms, 5 alternating builds on a loaded machine (2026-12-25).
     mortons.par_sort_unstable_by_key(|m| m.code);
 
-    let mut current: Vec<Cluster> = Vec::with_capacity(n);
     // In Morton order the primitives are read at random: each one's box
     // is requested `GATHER_AHEAD` records before it is needed. (PLOC on the
     // sphere, back-to-back builds, 3 blocks of 4 per binary, load ≈ 3,
     // best / median ms: 94.2 / 119.5 → 87.9 / 102.9, then 90.4 / 98.5 →
     // 78.8 / 95.5.)
-    mortons
+    let mut current: Vec<Cluster> = mortons
         .par_iter()
         .enumerate()
         .map(|(i, m)| {
@@ -331,7 +329,7 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
             }
             Cluster::leaf(&aabbs.get(m.index as usize), m.index as u32)
         })
-        .collect_into_vec(&mut current);
+        .collect();
     // The codes are spent: `next` can take their memory, already faulted in
     // (see the module doc), written in parallel.
     drop(mortons);
