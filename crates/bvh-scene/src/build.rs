@@ -368,7 +368,8 @@ pub(crate) use convert::{Child, Wide};
 /// The obvhs presets, except `Medium` (the default): obvhs' `medium_build` with
 /// PLOC search distance 6 instead of 14 and distance 1 for the first 5 merge
 /// passes instead of 3 (see the module doc: ~10 % less build time on 10⁶
-/// triangles, CWBVH SAH within 0.4 % of obvhs' Medium on both test meshes).
+/// triangles, CWBVH SAH within 0.4 % of obvhs' Medium on both test meshes),
+/// and reinsertion batch ratio [`MEDIUM_REINSERTION_RATIO`] instead of 0.05.
 pub(crate) fn params(preset: BuildPreset) -> BvhBuildParams {
     match preset {
         BuildPreset::Fastest => BvhBuildParams::fastest_build(),
@@ -377,12 +378,30 @@ pub(crate) fn params(preset: BuildPreset) -> BvhBuildParams {
         BuildPreset::Medium => BvhBuildParams {
             ploc_search_distance: PlocSearchDistance::Low,
             search_depth_threshold: 5,
+            reinsertion_batch_ratio: MEDIUM_REINSERTION_RATIO,
             ..BvhBuildParams::medium_build()
         },
         BuildPreset::Slow => BvhBuildParams::slow_build(),
         BuildPreset::VerySlow => BvhBuildParams::very_slow_build(),
     }
 }
+
+/// The reinsertion's batch ratio in `Medium`: the reinsertion searches a new
+/// place for this fraction of the BVH2's nodes (the costliest first), so its
+/// time is about proportional to it (2026-12-25, the sphere, 2 threads, a
+/// loaded host, 8 alternating rounds, best / median ms: 0.05 59.0 / 69.8,
+/// 0.04 49.0 / 54.5, 0.03 31.2 / 37.7, 0.02 21.0 / 22.7; quiet, 0.05 took
+/// 31–44 ms of a ≈ 170 ms build). 0.03 against obvhs' 0.05: the CWBVH SAH
+/// (N + 0.3 T, module doc) +0.37 % on the sphere, +0.02 % on the bunny
+/// (0.02: +0.48 %, +0.74 %; 0.01: +0.98 %, +1.4 %; none: +5.3 %, +3.5 %),
+/// and the instructions of tracing `render rays`' ray sets (callgrind, the
+/// tracing only, 1 thread) moved by less than the SAH: sphere random
+/// 1,734.4 M → 1,739.9 M (+0.32 %), primary 875.6 M → 867.0 M (−0.98 %);
+/// bunny random 307.6 M → 306.6 M (−0.33 %), primary 195.8 M → 195.0 M
+/// (−0.36 %) (0.02: +0.66 %, +0.27 % on the bunny). Earlier sessions kept
+/// 0.05 on the SAH alone (module doc); measured in traversal work, 0.03 is
+/// the same tree quality for 40 % less reinsertion.
+const MEDIUM_REINSERTION_RATIO: f32 = 0.03;
 
 /// Padding of every primitive box. obvhs' slab test rounds in both directions, so
 /// a ray grazing a box that is flat along an axis (an axis-aligned wall: zero
