@@ -414,14 +414,35 @@ const MEDIUM_REINSERTION_RATIO: f32 = 0.03;
 /// grows with the coordinates, as the error does. The boxes are those of
 /// `triangles`, reduced as computed (none stored).
 fn box_padding(triangles: &[Triangle]) -> f32 {
-    let bounds = triangles
+    padding_of(&bounds_of(triangles))
+}
+
+/// The box of all `triangles` (of their boxes: the same bits).
+fn bounds_of(triangles: &[Triangle]) -> Aabb {
+    triangles
         .par_iter()
         .map(Triangle::aabb)
-        .reduce(Aabb::empty, |a, b| a.union(&b));
+        .reduce(Aabb::empty, |a, b| a.union(&b))
+}
+
+/// [`box_padding`] of triangles whose bounds are `bounds`.
+fn padding_of(bounds: &Aabb) -> f32 {
     let c = bounds.min.abs().max(bounds.max.abs()).max_element();
     let d = bounds.diagonal().length();
     let u = f32::EPSILON / 2.0;
     8.0 * u * (c + d)
+}
+
+/// PLOC's boxes of `triangles`: each padded by [`box_padding`], their union
+/// from one pass over the triangles.
+fn padded_triangles(triangles: &[Triangle]) -> ploc::PaddedTriangles<'_> {
+    let bounds = bounds_of(triangles);
+    let pad = padding_of(&bounds);
+    ploc::PaddedTriangles {
+        triangles,
+        pad,
+        bounds: ploc::PaddedTriangles::padded(&bounds, pad),
+    }
 }
 
 /// In parallel: a read and a write of every box (32 MB for 10⁶ triangles),
@@ -484,10 +505,7 @@ fn ploc_only(triangles: &[Triangle], config: &BvhBuildParams, which: Ploc) -> Tr
     {
         // obvhs' tree, node for node, with every pass parallel, from boxes
         // computed as read.
-        let boxes = ploc::PaddedTriangles {
-            triangles,
-            pad: box_padding(triangles),
-        };
+        let boxes = padded_triangles(triangles);
         return ploc::build(
             &boxes,
             config.ploc_search_distance,
@@ -627,6 +645,34 @@ mod tests {
                 })
                 .collect(),
         )
+    }
+
+    /// The padded union PLOC reads ([`padded_triangles`]) is the union of the
+    /// padded boxes, bit for bit, also where the padding rounds (a mesh far
+    /// from the origin, on both sides of it) and for the bunny.
+    #[test]
+    fn padded_bounds_are_the_union_of_padded_boxes() {
+        use super::ploc::Boxes;
+        let base = mesh(40, 500);
+        let mut meshes = vec![base.clone()];
+        for offset in [Vec3A::new(-1e3, 3.7e4, -0.1), Vec3A::splat(-12345.678)] {
+            let moved = base.iter().map(|t| Triangle {
+                v0: t.v0 * 3.3 + offset,
+                v1: t.v1 * 3.3 + offset,
+                v2: t.v2 * 3.3 + offset,
+            });
+            meshes.push(moved.collect());
+        }
+        meshes.extend(bunny());
+        for tris in &meshes {
+            let boxes = padded_triangles(tris);
+            assert!(boxes.pad > 0.0);
+            let union = (0..tris.len())
+                .map(|i| boxes.get(i))
+                .fold(Aabb::empty(), |a, b| a.union(&b));
+            let bits = |b: Aabb| [b.min.to_array(), b.max.to_array()].map(|v| v.map(f32::to_bits));
+            assert_eq!(bits(boxes.bounds()), bits(union));
+        }
     }
 
     /// A bumpy grid of 2·n² triangles plus `soup` random ones (fixed LCG seed):
