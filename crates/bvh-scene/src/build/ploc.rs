@@ -113,8 +113,7 @@ use obvhs::{
 };
 use rayon::{
     iter::{
-        IndexedParallelIterator, IntoParallelIterator, IntoParallelRefIterator, ParallelExtend,
-        ParallelIterator,
+        IndexedParallelIterator, IntoParallelIterator, IntoParallelRefMutIterator, ParallelIterator,
     },
     slice::ParallelSliceMut,
 };
@@ -196,7 +195,8 @@ const PRIM_COUNT_MASK: u32 = (1 << HEIGHT_SHIFT) - 1;
 
 /// A primitive's Morton code and index, laid out as obvhs' `Morton64` so that
 /// the same sort on the same input yields the same order (ties included).
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+#[repr(C)]
 struct Morton {
     code: u64,
     index: u64,
@@ -314,22 +314,37 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
         return bvh;
     }
     bvh.primitive_indices = (0..n as u32).into_par_iter().collect();
+    if n == 1 {
+        // The root is the leaf (no Morton code, no pass).
+        bvh.nodes_mut()[0] = Cluster::leaf(&aabbs.get(0), 0).node();
+        if with_parents {
+            bvh.parents = vec![0];
+        }
+        bvh.max_depth = max_depth(0, 0);
+        return bvh;
+    }
+
+    // Until the merges fill it, the node array (`2n − 1` slots of 32 bytes,
+    // filled from the end down) holds the Morton codes and then the clusters
+    // (module doc, "Memory"): the leaves in slots `[0, n)`, the codes (16
+    // bytes each) in slots `[n, n + ⌈n/2⌉)`.
+    let (leaves, rest) = bvh.nodes_mut().split_at_mut(n);
+    let leaves: &mut [Cluster] = bytemuck::cast_slice_mut(leaves);
+    let mortons: &mut [Morton] =
+        &mut bytemuck::cast_slice_mut::<Node, Morton>(&mut rest[..n.div_ceil(2)])[..n];
 
     // Morton codes of the box centres in the unit cube of the scene's box
     // (obvhs' mapping, in f64), sorted.
     let total = aabbs.bounds();
     let scale = 1.0 / total.diagonal().as_dvec3();
     let offset = -total.min.as_dvec3() * scale;
-    let mut mortons: Vec<Morton> = (0..n)
-        .into_par_iter()
-        .map(|index| {
-            let centre: DVec3 = aabbs.get(index).center().as_dvec3() * scale + offset;
-            Morton {
-                code: morton_encode_u64_unorm(centre),
-                index: index as u64,
-            }
-        })
-        .collect();
+    mortons.par_iter_mut().enumerate().for_each(|(index, m)| {
+        let centre: DVec3 = aabbs.get(index).center().as_dvec3() * scale + offset;
+        *m = Morton {
+            code: morton_encode_u64_unorm(centre),
+            index: index as u64,
+        };
+    });
     // rayon's sort, as obvhs (the order of equal codes is its own: 10,184
     // pairs of them on the 10⁶-triangle sphere). `rdst`'s parallel radix
     // sort of the same 16-byte records was slower here: 70–109 ms against
@@ -341,21 +356,14 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
     // sphere, back-to-back builds, 3 blocks of 4 per binary, load ≈ 3,
     // best / median ms: 94.2 / 119.5 → 87.9 / 102.9, then 90.4 / 98.5 →
     // 78.8 / 95.5.)
-    let mut current: Vec<Cluster> = mortons
-        .par_iter()
-        .enumerate()
-        .map(|(i, m)| {
-            if let Some(ahead) = mortons.get(i + GATHER_AHEAD) {
-                aabbs.prefetch(ahead.index as usize);
-            }
-            Cluster::leaf(&aabbs.get(m.index as usize), m.index as u32)
-        })
-        .collect();
-    // The codes are spent: `next` can take their memory, already faulted in
-    // (see the module doc), written in parallel.
-    drop(mortons);
-    let mut next: Vec<Cluster> = Vec::with_capacity(n);
-    next.par_extend(rayon::iter::repeat_n(Cluster::default(), n));
+    let mortons: &[Morton] = mortons;
+    leaves.par_iter_mut().enumerate().for_each(|(i, leaf)| {
+        if let Some(ahead) = mortons.get(i + GATHER_AHEAD) {
+            aabbs.prefetch(ahead.index as usize);
+        }
+        let m = mortons[i];
+        *leaf = Cluster::leaf(&aabbs.get(m.index as usize), m.index as u32);
+    });
     let mut best = vec![0i8; n];
     // Written by the merges (each node's parent link when the parent is
     // written), the reinsertion's `init_parents_if_uninit` then has nothing to
@@ -369,26 +377,31 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
         Vec::new()
     };
 
+    // The passes alternate between two cluster lists: the node array's free
+    // slots `[0, count)` and `spare`, sized when the first pass has counted
+    // its survivors (module doc, "Memory").
+    let mut spare: Vec<Cluster> = Vec::new();
+    let mut in_nodes = true;
     let mut count = n;
     // The pairs of children are allocated from the end down: the next pair
-    // goes to `insert − 2`, `insert − 1`.
+    // goes to `insert − 2`, `insert − 1`; the slots below `insert` are free
+    // (`insert = 2 count − 1`).
     let mut insert = bvh.nodes().len();
     let mut depth = 0;
     let isa = Isa::detect();
     while count > 1 {
-        let clusters = &current[..count];
+        let clusters: &[Cluster] = if in_nodes {
+            bytemuck::cast_slice(&bvh.nodes()[..count])
+        } else {
+            &spare[..count]
+        };
         if R == 1 || depth < threshold {
             search_1(clusters, &mut best[..count], isa);
         } else {
             search::<R>(clusters, &mut best[..count], isa);
         }
-        let mut merges = merge(
-            clusters,
-            &best[..count],
-            &mut next[..count],
-            &mut bvh.nodes_mut()[..insert],
-            &parents,
-        );
+        let mut chunks = tally(&best[..count]);
+        let mut merges: usize = chunks.iter().map(|c| c.1).sum();
         if merges == 0 {
             // No mutual pair: only possible with NaN costs (non-finite boxes),
             // whose clusters pick no neighbour. Pair the clusters in order so
@@ -396,25 +409,66 @@ fn build_with<const R: usize, B: Boxes + ?Sized>(
             for (i, b) in best[..count].iter_mut().enumerate() {
                 *b = if i % 2 == 0 && i + 1 < count { 1 } else { -1 };
             }
-            merges = merge(
+            chunks = tally(&best[..count]);
+            merges = chunks.iter().map(|c| c.1).sum();
+        }
+        let survivors = count - merges;
+        let base = insert - 2 * merges;
+        if in_nodes && count > base {
+            // The pass's pairs would overwrite its clusters (`2 merges + 1 >
+            // count`: all of them pair up): move the clusters out first.
+            if spare.len() < count {
+                spare = bytemuck::zeroed_vec(count);
+            }
+            spare[..count].copy_from_slice(bytemuck::cast_slice(&bvh.nodes()[..count]));
+            in_nodes = false;
+        }
+        let (low, pairs) = bvh.nodes_mut()[..insert].split_at_mut(base);
+        if in_nodes {
+            if spare.len() < survivors {
+                spare = bytemuck::zeroed_vec(survivors);
+            }
+            let clusters: &[Cluster] = bytemuck::cast_slice(&low[..count]);
+            let next = &mut spare[..survivors];
+            merge(
                 clusters,
                 &best[..count],
-                &mut next[..count],
-                &mut bvh.nodes_mut()[..insert],
+                &chunks,
+                next,
+                pairs,
+                base,
+                &parents,
+            );
+        } else {
+            // `count − merges ≤ base`: `merges + 1 ≤ count`.
+            let next: &mut [Cluster] = bytemuck::cast_slice_mut(&mut low[..survivors]);
+            merge(
+                &spare[..count],
+                &best[..count],
+                &chunks,
+                next,
+                pairs,
+                base,
                 &parents,
             );
         }
-        insert -= 2 * merges;
-        count -= merges;
-        mem::swap(&mut current, &mut next);
+        in_nodes = !in_nodes;
+        insert = base;
+        count = survivors;
         depth += 1;
     }
     debug_assert_eq!(insert, 1);
-    bvh.nodes_mut()[0] = current[0].node();
+    let root: Cluster = if in_nodes {
+        bytemuck::cast(bvh.nodes()[0])
+    } else {
+        spare[0]
+    };
+    drop(spare);
+    bvh.nodes_mut()[0] = root.node();
     if with_parents {
         bvh.parents = parents.into_iter().map(AtomicU32::into_inner).collect();
     }
-    bvh.max_depth = max_depth(current[0].height(), depth);
+    bvh.max_depth = max_depth(root.height(), depth);
     bvh
 }
 
@@ -744,22 +798,11 @@ fn fate(best: &[i8], i: usize) -> (bool, bool) {
     (!mutual || j < i, mutual && j < i)
 }
 
-/// Merges the mutual nearest neighbours (Meister & Bittner §4.3) and compacts
-/// the survivors into `next` in order; returns the number of merges. Chunked
-/// and parallel: each chunk counts its survivors and merges, an exclusive scan
-/// over the chunks gives each its output ranges, then each chunk writes its own
-/// disjoint slices of `next` and of `nodes` (its pairs, below the pairs of
-/// earlier chunks: the `k`-th merge of the pass takes slots `len − 2k − 2`,
-/// `len − 2k − 1`, the order of obvhs' serial loop).
-fn merge(
-    clusters: &[Cluster],
-    best: &[i8],
-    next: &mut [Cluster],
-    nodes: &mut [Node],
-    parents: &[AtomicU32],
-) -> usize {
-    let count = clusters.len();
-    let counts: Vec<(usize, usize)> = (0..count.div_ceil(CHUNK))
+/// Each chunk's (survivors, merges) of the pass ([`fate`] of its clusters),
+/// in chunk order.
+fn tally(best: &[i8]) -> Vec<(usize, usize)> {
+    let count = best.len();
+    (0..count.div_ceil(CHUNK))
         .into_par_iter()
         .map(|chunk| {
             let (mut survivors, mut merges) = (0, 0);
@@ -770,16 +813,35 @@ fn merge(
             }
             (survivors, merges)
         })
-        .collect();
-    let merges: usize = counts.iter().map(|c| c.1).sum();
-    let survivors: usize = counts.iter().map(|c| c.0).sum();
+        .collect()
+}
+
+/// Merges the mutual nearest neighbours (Meister & Bittner §4.3) and compacts
+/// the survivors into `next` in order. Chunked and parallel: each chunk's
+/// survivors and merges are counted first ([`tally`], `counts`), an exclusive
+/// scan over the chunks gives each its output ranges, then each chunk writes
+/// its own disjoint slices of `next` and of `pairs`, the nodes from `base` up
+/// that the pass's pairs fill (its pairs below the pairs of earlier chunks:
+/// the `k`-th merge of the pass takes nodes `top − 2k − 2`, `top − 2k − 1`,
+/// `top = base + pairs.len()`, the order of obvhs' serial loop).
+fn merge(
+    clusters: &[Cluster],
+    best: &[i8],
+    counts: &[(usize, usize)],
+    next: &mut [Cluster],
+    pairs: &mut [Node],
+    base: usize,
+    parents: &[AtomicU32],
+) {
+    let count = clusters.len();
+    debug_assert_eq!(counts.iter().map(|c| c.0).sum::<usize>(), next.len());
+    debug_assert_eq!(counts.iter().map(|c| 2 * c.1).sum::<usize>(), pairs.len());
 
     // Split the outputs into the chunks' disjoint ranges.
-    let mut next_rest = &mut next[..survivors];
-    let top = nodes.len();
-    let (_, mut pairs_rest) = nodes.split_at_mut(top - 2 * merges);
+    let mut next_rest = next;
+    let mut pairs_rest = pairs;
     let mut tasks = Vec::with_capacity(counts.len());
-    let mut pair_end = top;
+    let mut pair_end = base + pairs_rest.len();
     for (chunk, &(s, m)) in counts.iter().enumerate() {
         let (out, rest) = mem::take(&mut next_rest).split_at_mut(s);
         next_rest = rest;
@@ -820,7 +882,6 @@ fn merge(
             }
             debug_assert!(o == out.len() && p == 0);
         });
-    merges
 }
 
 #[cfg(test)]
