@@ -942,15 +942,26 @@ pub(super) mod tests {
     /// Morton ties differently must replace this by an SAH comparison), for each search
     /// distance and threshold the presets use, on meshes that take several
     /// chunks (180 k, 220 k boxes: the parallel paths of both builders) and on
-    /// the degenerate sizes 1–3.
+    /// the degenerate sizes 1–4, and on boxes in equal pairs along a line, all
+    /// of which pair up in the first pass (the clusters then leave the node
+    /// array before the pairs are written: `build_with`).
     #[test]
     fn matches_obvhs_ploc() {
+        let paired: Vec<Aabb> = (0..80_000)
+            .map(|i| {
+                let min = Vec3A::new((i / 2) as f32 * 4.0, (i / 2 % 7) as f32, 0.0);
+                Aabb::new(min, min + Vec3A::ONE)
+            })
+            .collect();
         for aabbs in [
             boxes(300, 0),
             boxes(300, 40_000),
             boxes(1, 1),
             boxes(0, 1),
+            boxes(0, 2),
             boxes(0, 3),
+            boxes(0, 4),
+            paired,
         ] {
             for (distance, threshold) in [
                 (PlocSearchDistance::Minimum, 0),
