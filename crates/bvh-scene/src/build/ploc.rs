@@ -25,7 +25,8 @@
 //! 10⁶-triangle sphere: 85.7 k page faults, 0.28 s of system time), so every
 //! fresh megabyte costs ≈ 0.85 ms of CPU, and the merges, which write the
 //! 96 MB node array and the second 32 MB cluster buffer, take most of the
-//! build's faults. The boxes are dropped once they are in the clusters, before
+//! build's faults (the cluster buffers are gone since: "the node array as
+//! scratch", below). The boxes are dropped once they are in the clusters, before
 //! the second buffer is allocated, so that it takes their (already faulted)
 //! memory: 85.7 k → 80.9 k faults (3 runs each, ±10). And, when asked, the
 //! merges write the parent links (`Bvh2::parents`, obvhs' `compute_parents`
@@ -40,6 +41,35 @@
 //! from the triangles as it needs them ([`PaddedTriangles`]) instead of a
 //! 32 MB array of padded boxes written first (the same bits; the tests that
 //! compare with obvhs' builder pass it the stored boxes).
+//!
+//! 2026-12-25, the node array as scratch: until the merges fill it, the
+//! node array's free slots hold what PLOC writes before them. Before a pass
+//! over `count` clusters the pairs fill `[2 count − 1, 2n − 1)` (each merge
+//! takes two slots and one cluster), so `[0, 2 count − 1)` is free: the
+//! Morton codes (16 bytes each) go to slots `[n, n + ⌈n/2⌉)`, the leaves to
+//! `[0, n)`, and the passes alternate between slots `[0, count)` and one
+//! `spare` buffer of the first pass's survivors (`n − merges`, 0.61 n on the
+//! sphere). A pass reading the spare writes its survivors to `[0, count −
+//! merges)`, below its pairs since `merges + 1 ≤ count`; a pass reading the
+//! node array writes them to the spare, its pairs starting at `2 count − 1 −
+//! 2 merges ≥ count` unless all clusters pair up (the last pass; boxes in
+//! equal pairs, tested), when the clusters are copied to the spare first.
+//! One ≈ 20 MB buffer instead of the 16 MB Morton array and the two 32 MB
+//! cluster buffers for 10⁶ triangles; the same records sorted by the same
+//! sort, the same values, so the same tree (tests; `render rays` hit files
+//! of the sphere and the bunny byte-identical). Measured on the sphere
+//! (minor faults from `/proc/self/stat` around each step, deterministic to
+//! ±5): PLOC 33,068 → 19,228 faults (codes 277 → 4,102: node-array pages
+//! the merges faulted before; leaves 8,194 → 8,191; the filled `next`
+//! 8,194 → 0; the merge passes 16,385 → 6,913), but the conversion after it
+//! 1.3–3.1 k → 2.3–4.8 k (less freed memory for mimalloc to hand it again);
+//! the whole `render info` (`/usr/bin/time`, 20 runs) median 73.7 k →
+//! 62.7 k faults, maximum RSS 343 → 310 MB. Time (old and new binaries
+//! alternated 20 rounds, `nice -n 10`, load 1–2, best / median): PLOC
+//! 85.4 / 100.0 → 77.5 / 87.2 ms (faster in 19 of 20 pairs, median paired
+//! difference −10.7 ms); `build_seconds` 213.0 / 277.1 → 210.7 / 259.7 ms
+//! (11 of 20, −5.3 ms) and, in a second set, 192.8 / 234.1 → 203.1 /
+//! 246.4 ms (8 of 20, +5.2 ms): within the noise of the shared machine.
 //!
 //! Huge pages (2026-12-25, later; tried, not kept): every PLOC buffer of
 //! 4 MiB or more (the node array, the primitive indices, the parent links,
