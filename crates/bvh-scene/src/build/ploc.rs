@@ -63,13 +63,16 @@
 //! the merges faulted before; leaves 8,194 → 8,191; the filled `next`
 //! 8,194 → 0; the merge passes 16,385 → 6,913), but the conversion after it
 //! 1.3–3.1 k → 2.3–4.8 k (less freed memory for mimalloc to hand it again);
-//! the whole `render info` (`/usr/bin/time`, 20 runs) median 73.7 k →
-//! 62.7 k faults, maximum RSS 343 → 310 MB. Time (old and new binaries
+//! the whole `render info` (`/usr/bin/time`, 2 × 20 runs) median 73.7 k →
+//! 61.6–62.7 k faults, maximum RSS 343 → 310 MB, system time (12 runs)
+//! median 0.18 → 0.16 s, user 0.415 → 0.39 s. Time (old and new binaries
 //! alternated 20 rounds, `nice -n 10`, load 1–2, best / median): PLOC
 //! 85.4 / 100.0 → 77.5 / 87.2 ms (faster in 19 of 20 pairs, median paired
 //! difference −10.7 ms); `build_seconds` 213.0 / 277.1 → 210.7 / 259.7 ms
-//! (11 of 20, −5.3 ms) and, in a second set, 192.8 / 234.1 → 203.1 /
-//! 246.4 ms (8 of 20, +5.2 ms): within the noise of the shared machine.
+//! (11 of 20, −5.3 ms), again 205.0 / 249.9 → 202.1 / 261.0 ms (11 of 20,
+//! −2.1 ms), cold (each build after a process wrote and freed 1.2 GB, 10
+//! rounds) 220.5 / 283.0 → 200.0 / 274.4 ms (6 of 10, −9.9 ms): the PLOC
+//! gain, less the conversion's new faults, within the shared machine's noise.
 //!
 //! Huge pages (2026-12-25, later; tried, not kept): every PLOC buffer of
 //! 4 MiB or more (the node array, the primitive indices, the parent links,
