@@ -73,6 +73,8 @@
 //! −2.1 ms), cold (each build after a process wrote and freed 1.2 GB, 10
 //! rounds) 220.5 / 283.0 → 200.0 / 274.4 ms (6 of 10, −9.9 ms): the PLOC
 //! gain, less the conversion's new faults, within the shared machine's noise.
+//! The bunny (3 runs each): PLOC 2,670 → 1,658 faults, 7.8–9.6 → 6.8–7.6 ms;
+//! the whole `render info` 8.2 k → 7.3 k faults.
 //!
 //! Huge pages (2026-12-25, later; tried, not kept): every PLOC buffer of
 //! 4 MiB or more (the node array, the primitive indices, the parent links,
