@@ -296,6 +296,32 @@
 //! 0.85× / 1.17×; bunny warm 1.00× / 1.00×, 0.97× / 0.97×, 0.90× / 0.94×,
 //! cold 1.26× / 1.20×. The sphere still misses best to best, by 5–29 %.
 //!
+//! 2026-12-25, third session (phases on the sphere, 2 threads, temporary
+//! `Instant`s and `/proc/self/stat` fault counts, quiet host): `Medium`'s
+//! reinsertion runs at batch ratio 0.03 ([`MEDIUM_REINSERTION_RATIO`]: the
+//! same traversal work, 40 % less reinsertion; `render rays` checks 0 bad
+//! against Embree on all six sets); PLOC keeps its Morton codes and cluster
+//! lists in the node array's free slots (helper-32, [`ploc`], "the node array
+//! as scratch": PLOC's faults 33.1 k → 19.2 k, the same trees) and takes the
+//! union of its boxes from the padding's pass. Phases now: PLOC 63–80 ms
+//! (codes 10–12, sort 15–18, leaf gather 11–15, merge passes 26–32),
+//! reinsertion 17–24 (was 31–44), conversion 62–91 (cost pass 32–34,
+//! emission 31–33, and the fill of its output arrays 4–24 ms: the huge pages
+//! `bvh.rs` advises for the traversal cost 3–5 ms each when the host must
+//! back them anew). `render info` build_seconds against the previous
+//! session's last binary, alternating (06:28, load ≈ 1.2): sphere best
+//! 211.6 → 177.1 ms, median 250.1 → 215.0 ms (15 of 16 faster, median paired
+//! difference −38.8 ms); bunny 15.5 → 14.7 / 18.3 → 15.7 ms (19 of 20).
+//! `build_vs_embree.py --rounds 8` (06:29–06:38, load 0.7–1.5), six warm
+//! blocks, best to best / median to median: sphere 0.92× / 0.66×, 1.32× /
+//! 0.95×, 1.05× / 0.84×, 1.13× / 0.93×, 0.97× / 0.87×, 1.02× / 0.86× (ours
+//! 0.159–0.216 s best, Embree 0.153–0.188 s); bunny 1.17× / 1.09×, 1.01× /
+//! 0.85×, 1.02× / 1.06×, 0.93× / 0.94×, 0.95× / 0.94×, 0.88× / 0.89×; cold
+//! (6 rounds) sphere 0.93× / 1.06× and 0.77× / 0.91×, bunny 0.93× / 0.90×
+//! and 1.07× / 0.98×. Median to median the sphere now builds faster than
+//! Embree in every block; best to best it is at parity within the host's
+//! noise (3 of 6 blocks above 1.05×).
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same
