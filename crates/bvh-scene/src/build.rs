@@ -312,15 +312,17 @@
 //! session's last binary, alternating (06:28, load ≈ 1.2): sphere best
 //! 211.6 → 177.1 ms, median 250.1 → 215.0 ms (15 of 16 faster, median paired
 //! difference −38.8 ms); bunny 15.5 → 14.7 / 18.3 → 15.7 ms (19 of 20).
-//! `build_vs_embree.py --rounds 8` (06:29–06:38, load 0.7–1.5), six warm
+//! `build_vs_embree.py --rounds 8` (06:29–06:48, load 0.6–1.5), eight warm
 //! blocks, best to best / median to median: sphere 0.92× / 0.66×, 1.32× /
-//! 0.95×, 1.05× / 0.84×, 1.13× / 0.93×, 0.97× / 0.87×, 1.02× / 0.86× (ours
-//! 0.159–0.216 s best, Embree 0.153–0.188 s); bunny 1.17× / 1.09×, 1.01× /
-//! 0.85×, 1.02× / 1.06×, 0.93× / 0.94×, 0.95× / 0.94×, 0.88× / 0.89×; cold
-//! (6 rounds) sphere 0.93× / 1.06× and 0.77× / 0.91×, bunny 0.93× / 0.90×
-//! and 1.07× / 0.98×. Median to median the sphere now builds faster than
-//! Embree in every block; best to best it is at parity within the host's
-//! noise (3 of 6 blocks above 1.05×).
+//! 0.95×, 1.05× / 0.84×, 1.13× / 0.93×, 0.97× / 0.87×, 1.02× / 0.86×, 1.14×
+//! / 0.87×, 0.81× / 0.72× (ours 0.159–0.250 s best, Embree 0.153–0.307 s:
+//! the host slowed in the last two); bunny 1.17× / 1.09×, 1.01× / 0.85×,
+//! 1.02× / 1.06×, 0.93× / 0.94×, 0.95× / 0.94×, 0.88× / 0.89×, 0.87× /
+//! 0.87×, 0.99× / 0.90×; cold (6 rounds) sphere 0.93× / 1.06×, 0.77× /
+//! 0.91×, 0.80× / 0.76×, bunny 0.93× / 0.90×, 1.07× / 0.98×, 0.92× / 0.96×.
+//! Median to median the sphere now builds faster than Embree in every warm
+//! block; best to best it is at parity within the host's noise (4 of 8
+//! blocks above 1.05×).
 //!
 //! # Presets: build time against tree quality
 //!
