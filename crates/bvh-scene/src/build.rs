@@ -465,12 +465,7 @@ fn padding_of(bounds: &Aabb) -> f32 {
 /// from one pass over the triangles.
 fn padded_triangles(triangles: &[Triangle]) -> ploc::PaddedTriangles<'_> {
     let bounds = bounds_of(triangles);
-    let pad = padding_of(&bounds);
-    ploc::PaddedTriangles {
-        triangles,
-        pad,
-        bounds: ploc::PaddedTriangles::padded(&bounds, pad),
-    }
+    ploc::PaddedTriangles::new(triangles, &bounds, padding_of(&bounds))
 }
 
 /// In parallel: a read and a write of every box (32 MB for 10⁶ triangles),
@@ -478,7 +473,7 @@ fn padded_triangles(triangles: &[Triangle]) -> ploc::PaddedTriangles<'_> {
 fn pad_all(aabbs: &mut [Aabb], pad: f32) {
     aabbs
         .par_iter_mut()
-        .for_each(|aabb| *aabb = Aabb::new(aabb.min - pad, aabb.max + pad));
+        .for_each(|aabb| *aabb = ploc::padded(aabb, pad));
 }
 
 /// Which PLOC builds the tree of the presets without pre-splits.

@@ -291,25 +291,37 @@ impl Boxes for [Aabb] {
     }
 }
 
-/// The boxes of `triangles`, each grown by `pad` on every side, computed when
-/// read rather than stored: for 10⁶ triangles a 32 MB array less to fault in,
-/// write and read (the triangles, 48 MB, are in memory anyway). The same
-/// bits as the stored boxes (`Triangle::aabb`, then `min − pad`, `max + pad`).
-pub(crate) struct PaddedTriangles<'a> {
-    pub(crate) triangles: &'a [Triangle],
-    pub(crate) pad: f32,
-    /// [`PaddedTriangles::padded`] of the triangles' bounds: [`Boxes::bounds`].
-    pub(crate) bounds: Aabb,
+/// `b` grown by `pad` on every side: how every primitive box is padded
+/// (`build.rs`' `box_padding` says why).
+#[inline(always)]
+pub(crate) fn padded(b: &Aabb, pad: f32) -> Aabb {
+    Aabb::new(b.min - pad, b.max + pad)
 }
 
-impl PaddedTriangles<'_> {
-    /// `bounds` grown by `pad` as every box is: the union of the padded boxes
-    /// bit for bit, for finite coordinates (`x − pad` rounds monotonically in
-    /// `x`, so the least padded minimum is the padded least minimum; the
-    /// same for the maxima), without a pass over the triangles. (The pass
-    /// it replaces took ≈ 1.2 ms on the 10⁶-triangle sphere, 2 threads.)
-    pub(crate) fn padded(bounds: &Aabb, pad: f32) -> Aabb {
-        Aabb::new(bounds.min - pad, bounds.max + pad)
+/// The boxes of `triangles`, each [`padded`] by `pad`, computed when read
+/// rather than stored: for 10⁶ triangles a 32 MB array less to fault in,
+/// write and read (the triangles, 48 MB, are in memory anyway). The same
+/// bits as the stored boxes (`Triangle::aabb`, then [`padded`]).
+pub(crate) struct PaddedTriangles<'a> {
+    triangles: &'a [Triangle],
+    pub(crate) pad: f32,
+    /// The union of the padded boxes: [`Boxes::bounds`].
+    bounds: Aabb,
+}
+
+impl<'a> PaddedTriangles<'a> {
+    /// `triangles`, whose union (of their unpadded boxes) is `bounds`, padded
+    /// by `pad`. The union of the padded boxes is `bounds` padded, bit for
+    /// bit, for finite coordinates (`x − pad` rounds monotonically in `x`, so
+    /// the least padded minimum is the padded least minimum; the same for the
+    /// maxima): no pass over the triangles for it. (The pass it replaces took
+    /// ≈ 1.2 ms on the 10⁶-triangle sphere, 2 threads.)
+    pub(crate) fn new(triangles: &'a [Triangle], bounds: &Aabb, pad: f32) -> Self {
+        PaddedTriangles {
+            triangles,
+            pad,
+            bounds: padded(bounds, pad),
+        }
     }
 }
 
@@ -329,8 +341,7 @@ impl Boxes for PaddedTriangles<'_> {
 
     #[inline(always)]
     fn get(&self, i: usize) -> Aabb {
-        let a = self.triangles[i].aabb();
-        Aabb::new(a.min - self.pad, a.max + self.pad)
+        padded(&self.triangles[i].aabb(), self.pad)
     }
 
     fn bounds(&self) -> Aabb {
