@@ -1009,47 +1009,106 @@ fn offset_ray_origin_sse2(p: Vec3, n: Vec3) -> Vec3 {
     }
 }
 
-/// The primitive tests of one ray, for the traversal.
-struct Tester<'a> {
-    scene: &'a Scene,
-    ray: &'a ShearedRay,
+/// Where a [`Tester`] takes its ray's [`ShearedRay`] from: one made
+/// beforehand (`&ShearedRay`, the interleaved walks) or [`LazyShear`].
+trait ShearSource {
+    /// The ray's sheared form, for a primitive test.
+    fn sheared(&mut self) -> &ShearedRay;
+    /// [`ShearedRay::bary_terms`] of `tri` (after the traversal).
+    fn terms(&self, tri: &SoaTriangle) -> BaryTerms;
 }
 
-impl<'a> Tester<'a> {
-    fn new(scene: &'a Scene, ray: &'a ShearedRay) -> Self {
+impl ShearSource for &ShearedRay {
+    #[inline(always)]
+    fn sheared(&mut self) -> &ShearedRay {
+        self
+    }
+
+    #[inline(always)]
+    fn terms(&self, tri: &SoaTriangle) -> BaryTerms {
+        self.bary_terms(tri)
+    }
+}
+
+/// The [`ShearedRay`] of a ray made at its first primitive test, not before
+/// the traversal: a ray whose walk reaches no leaf (a shadow ray leaving a
+/// wall of the Cornell box, whose leaf boxes are flat, misses them all) skips
+/// its setup (the axis choice, a division, the permuted copies), for one test
+/// of a flag per leaf visit. The same `ShearedRay::new`, so the same hits.
+/// Measured with callgrind (Cornell box, `path`, 128², 16 spp, one thread):
+/// a shadow ray 306.2 → 284.0 instructions, the run 1,475.5 M → 1,464.1 M.
+struct LazyShear<'a> {
+    ray: &'a Ray,
+    sheared: Option<ShearedRay>,
+}
+
+impl<'a> LazyShear<'a> {
+    fn new(ray: &'a Ray) -> Self {
+        LazyShear { ray, sheared: None }
+    }
+}
+
+impl ShearSource for LazyShear<'_> {
+    #[inline(always)]
+    fn sheared(&mut self) -> &ShearedRay {
+        let ray = self.ray;
+        self.sheared.get_or_insert_with(|| ShearedRay::new(ray))
+    }
+
+    #[inline(always)]
+    fn terms(&self, tri: &SoaTriangle) -> BaryTerms {
+        match &self.sheared {
+            Some(s) => s.bary_terms(tri),
+            None => ShearedRay::new(self.ray).bary_terms(tri),
+        }
+    }
+}
+
+/// The primitive tests of one ray, for the traversal.
+struct Tester<'a, S> {
+    scene: &'a Scene,
+    ray: S,
+}
+
+impl<'a, S: ShearSource> Tester<'a, S> {
+    fn new(scene: &'a Scene, ray: S) -> Self {
         Tester { scene, ray }
     }
 }
 
-impl Primitives for Tester<'_> {
+impl<S: ShearSource> Primitives for Tester<'_, S> {
     #[inline(always)]
     fn slot(&mut self, tmax: f32, slot: usize) -> f32 {
-        self.scene.test(self.ray, tmax, slot)
+        let scene = self.scene;
+        scene.test(self.ray.sheared(), tmax, slot)
     }
 
     #[inline(always)]
     fn single(&mut self, tmax: f32, leaf: &Single) -> f32 {
-        if self.scene.any_masked {
-            self.scene
-                .test_triangle(self.ray, tmax, leaf.first as usize, &leaf.tri)
+        let scene = self.scene;
+        let ray = self.ray.sheared();
+        if scene.any_masked {
+            scene.test_triangle(ray, tmax, leaf.first as usize, &leaf.tri)
         } else {
-            self.ray.intersect(&leaf.tri, tmax)
+            ray.intersect(&leaf.tri, tmax)
         }
     }
 
     #[inline(always)]
     fn packet(&mut self, tmax: f32, leaf: &Tri4) -> Option<(usize, f32, BaryTerms)> {
-        if self.scene.any_masked {
-            let (slot, t, tri) = self.scene.test_lanes(self.ray, tmax, leaf)?;
-            Some((slot, t, self.ray.bary_terms(&tri)))
+        let scene = self.scene;
+        let ray = self.ray.sheared();
+        if scene.any_masked {
+            let (slot, t, tri) = scene.test_lanes(ray, tmax, leaf)?;
+            Some((slot, t, ray.bary_terms(&tri)))
         } else {
-            self.ray.intersect4(leaf, tmax)
+            ray.intersect4(leaf, tmax)
         }
     }
 
     #[inline(always)]
     fn terms(&self, tri: &SoaTriangle) -> BaryTerms {
-        self.ray.bary_terms(tri)
+        self.ray.terms(tri)
     }
 }
 
@@ -1065,6 +1124,9 @@ fn closest<T: NodeTest>(
     accel: &Accel,
     ray: &Ray,
 ) -> Option<(Ray, usize, f32, Vec2)> {
+    // Made before the traversal ([`LazyShear`] is for shadow rays): 93 % of
+    // these rays test a triangle here, and made lazily the query cost more
+    // (598.4 → 630.7 instructions, callgrind, Cornell box `path`).
     let r = scene.to_bvh(ray);
     let sheared = ShearedRay::new(&r);
     let found = accel.closest::<T, _>(&r, &mut Tester::new(scene, &sheared))?;
@@ -1112,8 +1174,7 @@ impl Job for Occluded<'_> {
     fn run<T: NodeTest>(self, accel: &Accel) -> bool {
         let Occluded(scene, ray) = self;
         let r = scene.to_bvh(&ray);
-        let sheared = ShearedRay::new(&r);
-        accel.any::<T, _>(&r, &mut Tester::new(scene, &sheared))
+        accel.any::<T, _>(&r, &mut Tester::new(scene, LazyShear::new(&r)))
     }
 }
 
