@@ -180,10 +180,16 @@ pub(super) fn li<S: SkipSampler>(
         // before either shadow ray: their division and square-root chains
         // overlap instead of waiting on each other and on the traversal.
         let area_sample = area_point.and_then(|a| ctx.lights.area_sample_toward(&a, sp.p));
-        let continuation = bsdf.sample(wo, uc, u).map(|s| {
-            let wi = sp.frame.to_world(s.wi);
-            (s, wi, unbounded_ray(Vec3A::from(origin), wi))
-        });
+        let continuation = bsdf.sample(wo, uc, u).map(|s| (s, sp.frame.to_world(s.wi)));
+        // The ray it continues on, built where the next iteration reads it
+        // (`ray` is not read after `sp`, so `next` may be overwritten here),
+        // not built aside and copied there at the end: −12.5 instructions a
+        // sample (callgrind, Cornell box `path`, 128², 16 spp). Without a
+        // continuation the path ends below and this ray is never traced.
+        next = unbounded_ray(
+            Vec3A::from(origin),
+            continuation.map_or(Vec3A::ZERO, |(_, wi)| wi),
+        );
 
         // One emissive triangle, MIS against the BSDF.
         if let Some(a) = area_sample
@@ -220,7 +226,7 @@ pub(super) fn li<S: SkipSampler>(
         }
 
         // BSDF sampling of the next direction.
-        let Some((s, wi, next_ray)) = continuation else {
+        let Some((s, wi)) = continuation else {
             break;
         };
         if !sp.same_side(wi) {
@@ -239,7 +245,6 @@ pub(super) fn li<S: SkipSampler>(
             beta /= q;
         }
         prev = Some((sp.p.into(), s.pdf));
-        next = next_ray;
         ray = &next;
     }
     counters.rays += rays;
