@@ -60,7 +60,11 @@ pub(super) fn li<S: SkipSampler>(
     // continuation is built in place; no copy of either).
     let mut next: Ray;
     let mut ray: &Ray = camera_ray;
-    let mut first: Option<SampleResult> = None;
+    // The sample's AOVs: a miss's until the camera ray's hit (bounce 0) sets
+    // them; the radiance is filled in at the end. A `SampleResult` from the
+    // start, not an `Option` matched at the end: −9.4 instructions a sample
+    // (callgrind, Cornell box `path`, 128², 16 spp).
+    let mut result = SampleResult::miss(Vec3::ZERO);
     // Vertex the current ray left from and the BSDF pdf that chose its direction.
     let mut prev: Option<(Vec3, f32)> = None;
     let mut bounce = 0u32;
@@ -110,8 +114,8 @@ pub(super) fn li<S: SkipSampler>(
         let mut converted = None;
         let shaded = ctx.materials.shaded_at(ctx.scene, hit, &mut converted);
         let bsdf: &PhysicalBsdf = &shaded.bsdf;
-        if first.is_none() {
-            first = Some(first_hit_aovs(Vec3::ZERO, hit, shaded.albedo));
+        if bounce == 0 {
+            result = first_hit_aovs(Vec3::ZERO, hit, shaded.albedo);
         }
         // Emission found by the camera ray or by BSDF sampling (none on
         // materials with a zero emissive factor).
@@ -248,14 +252,8 @@ pub(super) fn li<S: SkipSampler>(
         ray = &next;
     }
     counters.rays += rays;
-    let l = Vec3::from(l);
-    match first {
-        Some(mut r) => {
-            r.radiance = l;
-            r
-        }
-        None => SampleResult::miss(l),
-    }
+    result.radiance = Vec3::from(l);
+    result
 }
 
 /// The radiance the sampled emitter point `a` sends to the ray origin `o`, or
