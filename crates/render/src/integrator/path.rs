@@ -269,7 +269,7 @@ pub(super) fn li<S: SkipSampler>(
 /// rounding of its edge, where the neighbour triangle is hit instead) counts
 /// the neighbour's emission, whatever it is.
 fn visible_emission(ctx: &SceneContext, o: Vec3, a: &AreaSample) -> Option<Vec3A> {
-    if !ctx.lights.is_textured(a.light) {
+    if !a.textured {
         return (!ctx
             .scene
             .occluded(o, a.wi.into(), a.distance * (1.0 - SHADOW_EPS)))
