@@ -172,6 +172,10 @@ pub(crate) trait SkipSampler: Sampler {
 /// A PCG stream advances by the draws; skipping is drawing.
 impl SkipSampler for brdf::PcgSampler {}
 
+/// [`PixelSobol::block_stamp`] outside a lane-wise block: `block_id` counts
+/// blocks from 1 and never reaches it, and zeroed slots hold 0.
+const NO_BLOCK: u64 = u64::MAX;
+
 /// Samples whose values of a dimension are computed together (module docs).
 pub(crate) const LANES: usize = 8;
 
@@ -216,6 +220,12 @@ pub(crate) struct PixelSobol {
     block_base: u32,
     /// Identifies the current (pixel, block) in the slots' `block` stamps.
     block_id: u64,
+    /// What a slot's `block` stamp must equal for a draw to read its values:
+    /// `block_id` when the current sample's block is computed lane-wise,
+    /// else [`NO_BLOCK`], which no slot holds. One compare then tests both
+    /// (`in_block` and the stamp): −12.9 instructions a sample (callgrind,
+    /// Cornell box `path`, 128², 16 spp).
+    block_stamp: u64,
     /// The block's indices, bit-reversed.
     block_reversed: [u32; LANES],
     /// Dimension `d`'s seeds and block values (`slots.len() ≤ MAX_CACHED_DIMENSIONS`).
@@ -251,6 +261,7 @@ impl PixelSobol {
             in_block: false,
             block_base: 0,
             block_id: 0,
+            block_stamp: NO_BLOCK,
             block_reversed: [0; LANES],
             slots: vec![DimSlot::default(); INITIAL_SLOTS],
         }
@@ -323,6 +334,11 @@ impl PixelSobol {
             && base
                 .checked_add(LANES as u32)
                 .is_some_and(|end| end <= self.samples_per_pixel);
+        self.block_stamp = if self.in_block {
+            self.block_id
+        } else {
+            NO_BLOCK
+        };
         let r = base.reverse_bits();
         for (b, &k) in self.block_reversed.iter_mut().zip(&LANE_REVERSED) {
             *b = r | k;
@@ -332,17 +348,21 @@ impl PixelSobol {
     /// The current dimension's `(x, y)` for the current sample, from the
     /// block's values (computing them for the whole block first if this is
     /// the block's first sample to draw the dimension); advances the
-    /// dimension. `None` past [`MAX_CACHED_DIMENSIONS`] (not advanced).
+    /// dimension. `None` (not advanced) when the sample's block is not
+    /// computed lane-wise, or past [`MAX_CACHED_DIMENSIONS`].
     #[inline(always)]
     fn block_draw(&mut self) -> Option<(f32, f32)> {
         let d = self.dimension as usize;
         // `lane < LANES` (start_pixel_sample); the mask lets the compiler see it.
         let lane = self.lane as usize & (LANES - 1);
         if let Some(slot) = self.slots.get(d)
-            && slot.block == self.block_id
+            && slot.block == self.block_stamp
         {
             self.dimension += 1;
             return Some((slot.x[lane], slot.y[lane]));
+        }
+        if !self.in_block {
+            return None;
         }
         self.fill_block(d)
     }
@@ -472,9 +492,7 @@ impl Sampler for PixelSobol {
     // brdf: x = nested_uniform_scramble(i.reverse_bits(), s_x) = reverse(lk(i, s_x)).
     #[inline(always)]
     fn next_1d(&mut self) -> f32 {
-        if self.in_block
-            && let Some((x, _)) = self.block_draw()
-        {
+        if let Some((x, _)) = self.block_draw() {
             return x;
         }
         let [s_index, s_x, _] = self.dimension_seeds();
@@ -486,9 +504,7 @@ impl Sampler for PixelSobol {
     // brdf: y = nested_uniform_scramble(sobol_dim1(i), s_y) = reverse(lk(reverse(sobol_dim1(i)), s_y)).
     #[inline(always)]
     fn next_2d(&mut self) -> Vec2 {
-        if self.in_block
-            && let Some((x, y)) = self.block_draw()
-        {
+        if let Some((x, y)) = self.block_draw() {
             return Vec2::new(x, y);
         }
         let [s_index, s_x, s_y] = self.dimension_seeds();
