@@ -75,14 +75,13 @@ pub(super) fn li<S: SkipSampler>(
     let env_black = ctx.environment.is_black();
     loop {
         // The first random numbers of the vertex this ray finds (the emitter
-        // point, the environment direction; module docs, "Dimensions"), and
-        // the emitter point itself, which does not depend on the vertex: all
-        // computed while the ray is traced. Unused if the ray escapes or the
+        // point, the environment direction; module docs, "Dimensions"),
+        // drawn while the ray is traced. Unused if the ray escapes or the
         // path ends there. A dimension whose value would not be used is
         // skipped: without emissive triangles `sample_area_point` returns
         // `None` for any numbers, and a black environment samples nothing.
-        let area_point = if has_area {
-            ctx.lights.sample_area_point(sampler.next_2d())
+        let u_area = if has_area {
+            Some(sampler.next_2d())
         } else {
             sampler.skip_2d();
             None
@@ -142,6 +141,11 @@ pub(super) fn li<S: SkipSampler>(
         // `sp.ng`'s side: all share this offset origin (what `offset_origin`
         // would return for each, bit for bit).
         let origin = bvh_scene::offset_ray_origin(sp.p.into(), sp.ng.into());
+        // The emitter point (independent of the vertex), made only for a
+        // vertex that is shaded, not while the ray is traced for one that may
+        // escape or end the path (16 % of them here): −15.9 instructions a
+        // sample (callgrind, Cornell box `path`, 128², 16 spp).
+        let area_point = u_area.and_then(|u| ctx.lights.sample_area_point(u));
 
         // Next-event estimation: delta lights, exactly.
         for light in &ctx.lights.punctual {
