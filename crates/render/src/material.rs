@@ -152,7 +152,7 @@ impl PhysicalBsdf {
     pub fn eval_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
         match &self.material {
             Material::Lambert(m) => m.eval_pdf(wo, wi),
-            other => eval_pdf_out_of_line(other, wo, wi),
+            other => eval_pdf_out_of_line(other, wo.x, wo.y, wo.z, wi.x, wi.y, wi.z),
         }
     }
     /// [`Material::sample`]. The Lambert case is inlined into the caller, so
@@ -167,7 +167,7 @@ impl PhysicalBsdf {
                 // Read back field by field: the two arms then meet in
                 // registers, not in the callee's return slot (which the
                 // Lambert arm would otherwise fill with scalar stores).
-                let s = sample_out_of_line(other, wo, uc, u)?;
+                let s = sample_out_of_line(other, wo.x, wo.y, wo.z, uc, u)?;
                 Some(brdf::BsdfSample {
                     wi: Vec3::new(s.wi.x, s.wi.y, s.wi.z),
                     f: Vec3::new(s.f.x, s.f.y, s.f.z),
@@ -187,15 +187,37 @@ impl PhysicalBsdf {
 }
 
 /// `m.eval_pdf(wo, wi)`, kept out of line (the glossy models are long).
+///
+/// The vectors' components are passed as scalars (in registers): a `Vec3`
+/// argument goes through a stack copy, which the compiler made before the
+/// dispatch, so the inlined Lambert arm paid for it too. With the same for
+/// [`sample_out_of_line`]: −13.0 instructions a sample (callgrind, Cornell box
+/// `path`, 128², 16 spp).
 #[inline(never)]
-fn eval_pdf_out_of_line(m: &Material, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
-    m.eval_pdf(wo, wi)
+fn eval_pdf_out_of_line(
+    m: &Material,
+    wo_x: f32,
+    wo_y: f32,
+    wo_z: f32,
+    wi_x: f32,
+    wi_y: f32,
+    wi_z: f32,
+) -> (Vec3, f32) {
+    m.eval_pdf(Vec3::new(wo_x, wo_y, wo_z), Vec3::new(wi_x, wi_y, wi_z))
 }
 
-/// `m.sample(wo, uc, u)`, kept out of line (the glossy models are long).
+/// `m.sample(wo, uc, u)`, kept out of line (the glossy models are long);
+/// `wo` by components, as [`eval_pdf_out_of_line`]'s.
 #[inline(never)]
-fn sample_out_of_line(m: &Material, wo: Vec3, uc: f32, u: Vec2) -> Option<brdf::BsdfSample> {
-    m.sample(wo, uc, u)
+fn sample_out_of_line(
+    m: &Material,
+    wo_x: f32,
+    wo_y: f32,
+    wo_z: f32,
+    uc: f32,
+    u: Vec2,
+) -> Option<brdf::BsdfSample> {
+    m.sample(Vec3::new(wo_x, wo_y, wo_z), uc, u)
 }
 
 /// A [`PhysicalBsdf`] with what the path tracer asks of it at every vertex
