@@ -590,6 +590,14 @@ fn render_tile(
     }
 }
 
+/// Kept out of line (one call per tile): as a function of its own, its
+/// `prepared` is a shared reference for the whole call, so the compiler loads
+/// the scene constants the inlined `path::li` reads (≈ 25 slice pointers,
+/// lengths and flags of the context) once per tile. Inlined into the tile
+/// closure, it loaded them and spilled them to the stack at every sample:
+/// −37.6 instructions a sample (callgrind, Cornell box `path`, 128², 16 spp:
+/// 1,483.39 → 1,473.54 M), the image bit-identical.
+#[inline(never)]
 fn render_tile_with<S: SkipSampler>(
     prepared: &Prepared,
     integrator: &Integrator,

@@ -44,7 +44,9 @@ const RR_START_BOUNCE: u32 = 3;
 const RR_MAX_CONTINUE: f32 = 0.95;
 
 /// Inlined into the render loop, so the scene constants it reads (slice
-/// pointers and lengths of `ctx`) are loaded once per tile, not per sample.
+/// pointers and lengths of `ctx`) are loaded once per tile, not per sample
+/// (which also needs the loop's function, `renderer::render_tile_with`, to
+/// stay out of line: see there).
 #[inline(always)]
 pub(super) fn li<S: SkipSampler>(
     ctx: &SceneContext,
