@@ -850,6 +850,36 @@ mod tests {
         }
     }
 
+    /// The bottom-up pass counts the same in [`convert::NarrowCounts`] (what
+    /// meshes below 2²¹ triangles use) as in full-width `Counts`: the same
+    /// arrays, node for node, leaf for leaf.
+    #[test]
+    fn narrow_counts_emit_the_same_tree() {
+        let key = |w: &Wide| {
+            let nodes: Vec<_> = (0..w.nodes.len())
+                .map(|j| (0..8).map(|k| w.nodes[j].child(k)).collect::<Vec<_>>())
+                .collect();
+            let singles: Vec<_> = w.singles.iter().map(|s| format!("{s:?}")).collect();
+            let packets: Vec<_> = w.packets.iter().map(|p| format!("{p:?}")).collect();
+            (nodes, singles, packets, w.prims.clone(), w.depth)
+        };
+        let mut meshes = vec![mesh(90, 3000), mesh(1, 1), mesh(0, 3)];
+        meshes.extend(bunny());
+        for tris in &meshes {
+            for preset in [BuildPreset::Fastest, BuildPreset::Medium] {
+                let bvh2 = ploc_bvh2(tris, &params(preset));
+                for max_prims in [1, MAX_LEAF] {
+                    let leaf_cost = convert::LeafCost::PACKET;
+                    let narrow = convert::convert_with(&bvh2, tris, max_prims, leaf_cost, true);
+                    let full = convert::convert_with(&bvh2, tris, max_prims, leaf_cost, false);
+                    let what = format!("{} tris, {preset:?}, ≤ {max_prims}", tris.len());
+                    assert!(key(&narrow) == key(&full), "{what}");
+                    assert!(!narrow.nodes.is_empty(), "{what}");
+                }
+            }
+        }
+    }
+
     fn same_as_cwbvh(wide: &Wide, c: &Converted, tris: &[Triangle], what: &str) {
         assert_eq!(wide.prims, c.cwbvh.primitive_indices, "{what}: slots");
         assert_eq!(wide.nodes.len(), c.cwbvh.nodes.len(), "{what}: nodes");

@@ -187,15 +187,6 @@ impl Counts {
     const SINGLE: Counts = Counts(1 << 32);
     const PACKET: Counts = Counts(1 << 64);
 
-    /// One leaf of `prims` primitives.
-    fn leaf(prims: u32) -> Counts {
-        if prims == 1 {
-            Counts::SINGLE
-        } else {
-            Counts::PACKET
-        }
-    }
-
     fn nodes(self) -> usize {
         self.0 as u32 as usize
     }
@@ -216,6 +207,75 @@ impl std::ops::Add for Counts {
     }
 }
 
+/// What the bottom-up pass adds up per node and slot count: [`Counts`], or
+/// [`NarrowCounts`] when every count fits in 21 bits. The pass keeps seven
+/// of them per node ([`Cost`]), so their width is most of the bytes it
+/// writes and reads back.
+trait Lanes: Copy + std::ops::Add<Output = Self> {
+    const NODE: Self;
+    const SINGLE: Self;
+    const PACKET: Self;
+
+    /// One leaf of `prims` primitives.
+    #[inline(always)]
+    fn leaf(prims: u32) -> Self {
+        if prims == 1 {
+            Self::SINGLE
+        } else {
+            Self::PACKET
+        }
+    }
+
+    /// The same counts as [`Counts`].
+    fn wide(self) -> Counts;
+}
+
+impl Lanes for Counts {
+    const NODE: Counts = Counts::NODE;
+    const SINGLE: Counts = Counts::SINGLE;
+    const PACKET: Counts = Counts::PACKET;
+
+    fn wide(self) -> Counts {
+        self
+    }
+}
+
+/// [`Counts`] in 21-bit lanes of a `u64`, for BVHs of fewer than
+/// [`NarrowCounts::MAX_PRIMS`] primitives, where no count can carry into the
+/// next lane: each count is at most the subtree's primitive count (leaves
+/// hold at least one primitive each, and a wide node has at least two
+/// children, so there are fewer wide nodes than leaves, but for a one-leaf
+/// root: one node, one leaf, one primitive). [`Cost`] is then
+/// 96 bytes instead of 160. Measured on the 10⁶-triangle sphere (callgrind,
+/// `render info`, 2026-12-25): the cost pass 501 → 451 M instructions, its L1
+/// misses 8.16 M → 6.27 M (reads 4.26 → 3.63 M, writes 3.90 → 2.63 M).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct NarrowCounts(u64);
+
+impl NarrowCounts {
+    /// Primitives below which every count fits its lane.
+    const MAX_PRIMS: usize = 1 << 21;
+    const MASK: u64 = (1 << 21) - 1;
+}
+
+impl std::ops::Add for NarrowCounts {
+    type Output = NarrowCounts;
+    fn add(self, o: NarrowCounts) -> NarrowCounts {
+        NarrowCounts(self.0 + o.0)
+    }
+}
+
+impl Lanes for NarrowCounts {
+    const NODE: NarrowCounts = NarrowCounts(1);
+    const SINGLE: NarrowCounts = NarrowCounts(1 << 21);
+    const PACKET: NarrowCounts = NarrowCounts(1 << 42);
+
+    fn wide(self) -> Counts {
+        let lane = |k: u32| ((self.0 >> (21 * k)) & NarrowCounts::MASK) as u128;
+        Counts(lane(0) | lane(1) << 32 | lane(2) << 64)
+    }
+}
+
 /// A BVH2 subtree emitted as a wide node: its counts (the node included) and
 /// its primitives.
 #[derive(Clone, Copy, Debug)]
@@ -227,11 +287,11 @@ struct Subtree {
 /// What the bottom-up pass returns for a BVH2 node: for index i = i + 1 wide
 /// slots given to the node, the subtree's cost and what it emits; its
 /// primitive count.
-struct Cost {
+struct Cost<C> {
     costs: [f32; 7],
-    counts: [Counts; 7],
+    counts: [C; 7],
     /// What the node emits as a wide node.
-    as_node: Counts,
+    as_node: C,
     prims: u32,
 }
 
@@ -270,8 +330,12 @@ impl<'a> Converter<'a> {
     }
 
     #[inline(always)]
-    fn record(&self, id: usize, depth: u32, subtree: Subtree) {
+    fn record<C: Lanes>(&self, id: usize, depth: u32, counts: C, prims: u32) {
         if depth < PAR_DEPTH {
+            let subtree = Subtree {
+                counts: counts.wide(),
+                prims,
+            };
             // A panic elsewhere cannot leave the list half-written: push is
             // the only operation under the lock.
             let mut top = self.top.lock().unwrap_or_else(PoisonError::into_inner);
@@ -282,7 +346,7 @@ impl<'a> Converter<'a> {
     /// Bottom-up pass: the cost of the subtree at `id` as the root of a wide
     /// node split into 1…7 slots (index i = i + 1 slots), what it then
     /// emits, and its primitive count.
-    fn cost(&self, id: usize, depth: u32) -> Cost {
+    fn cost<C: Lanes + Send>(&self, id: usize, depth: u32) -> Cost<C> {
         if depth >= PAR_DEPTH {
             return self.cost_serial(id);
         }
@@ -301,7 +365,10 @@ impl<'a> Converter<'a> {
                 prefetch_pair(self.nodes, c.first_index() as usize);
             }
         }
-        let (lc, rc) = rayon::join(|| self.cost(l, depth + 1), || self.cost(l + 1, depth + 1));
+        let (lc, rc) = rayon::join(
+            || self.cost::<C>(l, depth + 1),
+            || self.cost::<C>(l + 1, depth + 1),
+        );
         self.combine(id, depth, half_area, &lc, &rc)
     }
 
@@ -316,7 +383,7 @@ impl<'a> Converter<'a> {
     /// of that order (children before parents), each node's from its
     /// children's, exactly as the recursion does (same decisions, same
     /// costs: `matches_obvhs_converter`).
-    fn cost_serial(&self, root: usize) -> Cost {
+    fn cost_serial<C: Lanes>(&self, root: usize) -> Cost<C> {
         // (node, position of its first child in `order`: 0 for none). Below
         // PAR_DEPTH a node of two leaves is costed in closed form: its
         // children are not listed.
@@ -342,7 +409,7 @@ impl<'a> Converter<'a> {
         }
         // The costs, pushed in reverse order: entry `k` of `order` at `n − 1 − k`.
         let n = order.len();
-        let mut costs: Vec<Cost> = Vec::with_capacity(n);
+        let mut costs: Vec<Cost<C>> = Vec::with_capacity(n);
         for (k, &(id, first)) in order.iter().enumerate().rev() {
             // The node four entries on, into L1 (the first sweep brought the
             // subtree's lines into L2). Measured on the sphere, 1 thread, 10–16
@@ -375,19 +442,12 @@ impl<'a> Converter<'a> {
 
     /// [`Self::cost`] of a leaf.
     #[inline(always)]
-    fn leaf_cost(&self, id: usize, depth: u32, node: &Node, half_area: f32) -> Cost {
+    fn leaf_cost<C: Lanes>(&self, id: usize, depth: u32, node: &Node, half_area: f32) -> Cost<C> {
         // All seven decisions LEAF (= 0): the stored zero already says so.
         self.decisions[id].store(0, Ordering::Relaxed);
-        let leaf = Counts::leaf(node.prim_count());
-        let as_node = Counts::NODE + leaf;
-        self.record(
-            id,
-            depth,
-            Subtree {
-                counts: as_node,
-                prims: node.prim_count(),
-            },
-        );
+        let leaf = C::leaf(node.prim_count());
+        let as_node = C::NODE + leaf;
+        self.record(id, depth, as_node, node.prim_count());
         Cost {
             costs: [half_area * self.leaf_cost.of(node.prim_count()); 7],
             counts: [leaf; 7],
@@ -398,7 +458,14 @@ impl<'a> Converter<'a> {
 
     /// [`Self::cost`] of an inner node from its children's.
     #[inline(always)]
-    fn combine(&self, id: usize, depth: u32, half_area: f32, lc: &Cost, rc: &Cost) -> Cost {
+    fn combine<C: Lanes>(
+        &self,
+        id: usize,
+        depth: u32,
+        half_area: f32,
+        lc: &Cost<C>,
+        rc: &Cost<C>,
+    ) -> Cost<C> {
         let n = lc.prims + rc.prims;
         let mut costs = [0.0f32; 7];
         let mut decisions = [0u8; 7];
@@ -423,11 +490,11 @@ impl<'a> Converter<'a> {
         // What `children` and the emission make of each decision: a split
         // hands the two children their slots; a child not split further is
         // one wide child, an inner node or a leaf as its decision 0 says.
-        let as_node = Counts::NODE + lc.counts[slot(dl as usize)] + rc.counts[slot(dr as usize)];
+        let as_node = C::NODE + lc.counts[slot(dl as usize)] + rc.counts[slot(dr as usize)];
         let mut counts = [if kind(decisions[0]) == INTERNAL {
             as_node
         } else {
-            Counts::leaf(n)
+            C::leaf(n)
         }; 7];
         for i in 1..7 {
             let (mut best, mut dl, mut dr) = (costs[i - 1], NONE, NONE);
@@ -471,8 +538,15 @@ impl<'a> Converter<'a> {
     /// 1 thread, `render info`): the cost pass fell from 561 M to 384 M
     /// instructions (its calls from 2.1 M to 1.2 M).
     #[inline(always)]
-    fn cost_of_leaf_pair(&self, id: usize, depth: u32, half_area: f32, a: &Node, b: &Node) -> Cost {
-        let (kl, kr) = (Counts::leaf(a.prim_count()), Counts::leaf(b.prim_count()));
+    fn cost_of_leaf_pair<C: Lanes>(
+        &self,
+        id: usize,
+        depth: u32,
+        half_area: f32,
+        a: &Node,
+        b: &Node,
+    ) -> Cost<C> {
+        let (kl, kr) = (C::leaf(a.prim_count()), C::leaf(b.prim_count()));
         let c = a.aabb().half_area() * self.leaf_cost.of(a.prim_count())
             + b.aabb().half_area() * self.leaf_cost.of(b.prim_count());
         let n = a.prim_count() + b.prim_count();
@@ -487,9 +561,9 @@ impl<'a> Converter<'a> {
             (f32::INFINITY, NONE, NONE)
         };
         let cost_internal = best + half_area;
-        let as_node = Counts::NODE + kl + kr;
+        let as_node = C::NODE + kl + kr;
         let (cost0, decision0, counts0) = if cost_leaf < cost_internal {
-            (cost_leaf, pack(LEAF, dl, dr), Counts::leaf(n))
+            (cost_leaf, pack(LEAF, dl, dr), C::leaf(n))
         } else {
             (cost_internal, pack(INTERNAL, dl, dr), as_node)
         };
@@ -509,23 +583,16 @@ impl<'a> Converter<'a> {
 
     /// An inner node's [`Cost`], recorded for the emission if it is near the top.
     #[inline(always)]
-    fn finish(
+    fn finish<C: Lanes>(
         &self,
         id: usize,
         depth: u32,
         costs: [f32; 7],
-        counts: [Counts; 7],
-        as_node: Counts,
+        counts: [C; 7],
+        as_node: C,
         prims: u32,
-    ) -> Cost {
-        self.record(
-            id,
-            depth,
-            Subtree {
-                counts: as_node,
-                prims,
-            },
-        );
+    ) -> Cost<C> {
+        self.record(id, depth, as_node, prims);
         Cost {
             costs,
             counts,
@@ -594,11 +661,34 @@ pub(super) fn bvh2_to_wide(
             depth: 1,
         };
     }
+    let narrow = bvh2.primitive_indices.len() < NarrowCounts::MAX_PRIMS;
+    convert_with(bvh2, triangles, max_prims, leaf_cost, narrow)
+}
+
+/// [`bvh2_to_wide`], the bottom-up pass counting in [`NarrowCounts`] if
+/// `narrow` (only valid below [`NarrowCounts::MAX_PRIMS`] primitives), else in
+/// [`Counts`] (the tests compare the two).
+pub(super) fn convert_with(
+    bvh2: &Tree,
+    triangles: &[Triangle],
+    max_prims: u32,
+    leaf_cost: LeafCost,
+    narrow: bool,
+) -> Wide {
     let mut conv = Converter::new(bvh2, max_prims, leaf_cost);
-    let cost = conv.cost(0, 0);
-    let root = Subtree {
-        counts: cost.as_node,
-        prims: cost.prims,
+    let root = if narrow {
+        debug_assert!(bvh2.primitive_indices.len() < NarrowCounts::MAX_PRIMS);
+        let cost = conv.cost::<NarrowCounts>(0, 0);
+        Subtree {
+            counts: cost.as_node.wide(),
+            prims: cost.prims,
+        }
+    } else {
+        let cost = conv.cost::<Counts>(0, 0);
+        Subtree {
+            counts: cost.as_node,
+            prims: cost.prims,
+        }
     };
     let mut top = std::mem::take(conv.top.get_mut().unwrap_or_else(PoisonError::into_inner));
     top.sort_unstable_by_key(|&(id, _)| id);

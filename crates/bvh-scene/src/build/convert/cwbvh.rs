@@ -12,7 +12,7 @@ use obvhs::{
 };
 use rayon::iter::{IntoParallelRefIterator, ParallelIterator};
 
-use super::{Converter, INTERNAL, LeafCost, Tree, kind};
+use super::{Converter, Counts, INTERNAL, LeafCost, Tree, kind};
 
 /// Cost of a primitive relative to a node, as in obvhs.
 pub(crate) const PRIM_COST: f32 = 0.3;
@@ -85,7 +85,7 @@ pub(crate) fn bvh2_to_cwbvh(
         };
     }
     let conv = Converter::new(bvh2, max_prims_per_leaf, leaf_cost);
-    conv.cost(0, 0);
+    conv.cost::<Counts>(0, 0);
     let out = Emitter {
         conv: &conv,
         emission,
