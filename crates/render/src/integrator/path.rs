@@ -44,7 +44,9 @@ const RR_START_BOUNCE: u32 = 3;
 const RR_MAX_CONTINUE: f32 = 0.95;
 
 /// Inlined into the render loop, so the scene constants it reads (slice
-/// pointers and lengths of `ctx`) are loaded once per tile, not per sample.
+/// pointers and lengths of `ctx`) are loaded once per tile, not per sample
+/// (which also needs the loop's function, `renderer::render_tile_with`, to
+/// stay out of line: see there).
 #[inline(always)]
 pub(super) fn li<S: SkipSampler>(
     ctx: &SceneContext,
@@ -60,7 +62,11 @@ pub(super) fn li<S: SkipSampler>(
     // continuation is built in place; no copy of either).
     let mut next: Ray;
     let mut ray: &Ray = camera_ray;
-    let mut first: Option<SampleResult> = None;
+    // The sample's AOVs: a miss's until the camera ray's hit (bounce 0) sets
+    // them; the radiance is filled in at the end. A `SampleResult` from the
+    // start, not an `Option` matched at the end: −9.4 instructions a sample
+    // (callgrind, Cornell box `path`, 128², 16 spp).
+    let mut result = SampleResult::miss(Vec3::ZERO);
     // Vertex the current ray left from and the BSDF pdf that chose its direction.
     let mut prev: Option<(Vec3, f32)> = None;
     let mut bounce = 0u32;
@@ -71,14 +77,13 @@ pub(super) fn li<S: SkipSampler>(
     let env_black = ctx.environment.is_black();
     loop {
         // The first random numbers of the vertex this ray finds (the emitter
-        // point, the environment direction; module docs, "Dimensions"), and
-        // the emitter point itself, which does not depend on the vertex: all
-        // computed while the ray is traced. Unused if the ray escapes or the
+        // point, the environment direction; module docs, "Dimensions"),
+        // drawn while the ray is traced. Unused if the ray escapes or the
         // path ends there. A dimension whose value would not be used is
         // skipped: without emissive triangles `sample_area_point` returns
         // `None` for any numbers, and a black environment samples nothing.
-        let area_point = if has_area {
-            ctx.lights.sample_area_point(sampler.next_2d())
+        let u_area = if has_area {
+            Some(sampler.next_2d())
         } else {
             sampler.skip_2d();
             None
@@ -110,8 +115,8 @@ pub(super) fn li<S: SkipSampler>(
         let mut converted = None;
         let shaded = ctx.materials.shaded_at(ctx.scene, hit, &mut converted);
         let bsdf: &PhysicalBsdf = &shaded.bsdf;
-        if first.is_none() {
-            first = Some(first_hit_aovs(Vec3::ZERO, hit, shaded.albedo));
+        if bounce == 0 {
+            result = first_hit_aovs(Vec3::ZERO, hit, shaded.albedo);
         }
         // Emission found by the camera ray or by BSDF sampling (none on
         // materials with a zero emissive factor).
@@ -138,6 +143,11 @@ pub(super) fn li<S: SkipSampler>(
         // `sp.ng`'s side: all share this offset origin (what `offset_origin`
         // would return for each, bit for bit).
         let origin = bvh_scene::offset_ray_origin(sp.p.into(), sp.ng.into());
+        // The emitter point (independent of the vertex), made only for a
+        // vertex that is shaded, not while the ray is traced for one that may
+        // escape or end the path (16 % of them here): −15.9 instructions a
+        // sample (callgrind, Cornell box `path`, 128², 16 spp).
+        let area_point = u_area.and_then(|u| ctx.lights.sample_area_point(u));
 
         // Next-event estimation: delta lights, exactly.
         for light in &ctx.lights.punctual {
@@ -180,10 +190,16 @@ pub(super) fn li<S: SkipSampler>(
         // before either shadow ray: their division and square-root chains
         // overlap instead of waiting on each other and on the traversal.
         let area_sample = area_point.and_then(|a| ctx.lights.area_sample_toward(&a, sp.p));
-        let continuation = bsdf.sample(wo, uc, u).map(|s| {
-            let wi = sp.frame.to_world(s.wi);
-            (s, wi, unbounded_ray(Vec3A::from(origin), wi))
-        });
+        let continuation = bsdf.sample(wo, uc, u).map(|s| (s, sp.frame.to_world(s.wi)));
+        // The ray it continues on, built where the next iteration reads it
+        // (`ray` is not read after `sp`, so `next` may be overwritten here),
+        // not built aside and copied there at the end: −12.5 instructions a
+        // sample (callgrind, Cornell box `path`, 128², 16 spp). Without a
+        // continuation the path ends below and this ray is never traced.
+        next = unbounded_ray(
+            Vec3A::from(origin),
+            continuation.map_or(Vec3A::ZERO, |(_, wi)| wi),
+        );
 
         // One emissive triangle, MIS against the BSDF.
         if let Some(a) = area_sample
@@ -220,7 +236,7 @@ pub(super) fn li<S: SkipSampler>(
         }
 
         // BSDF sampling of the next direction.
-        let Some((s, wi, next_ray)) = continuation else {
+        let Some((s, wi)) = continuation else {
             break;
         };
         if !sp.same_side(wi) {
@@ -239,18 +255,11 @@ pub(super) fn li<S: SkipSampler>(
             beta /= q;
         }
         prev = Some((sp.p.into(), s.pdf));
-        next = next_ray;
         ray = &next;
     }
     counters.rays += rays;
-    let l = Vec3::from(l);
-    match first {
-        Some(mut r) => {
-            r.radiance = l;
-            r
-        }
-        None => SampleResult::miss(l),
-    }
+    result.radiance = Vec3::from(l);
+    result
 }
 
 /// The radiance the sampled emitter point `a` sends to the ray origin `o`, or
@@ -266,7 +275,7 @@ pub(super) fn li<S: SkipSampler>(
 /// rounding of its edge, where the neighbour triangle is hit instead) counts
 /// the neighbour's emission, whatever it is.
 fn visible_emission(ctx: &SceneContext, o: Vec3, a: &AreaSample) -> Option<Vec3A> {
-    if !ctx.lights.is_textured(a.light) {
+    if !a.textured {
         return (!ctx
             .scene
             .occluded(o, a.wi.into(), a.distance * (1.0 - SHADOW_EPS)))
