@@ -324,6 +324,16 @@
 //! block; best to best it is at parity within the host's noise (4 of 8
 //! blocks above 1.05×).
 //!
+//! 2026-12-25, fourth session: the conversion's cost pass counts in 21-bit
+//! lanes of a `u64` below 2²¹ primitives (`convert::NarrowCounts`: its
+//! per-node record 160 → 96 bytes; the sphere's pass 501 → 451 M
+//! instructions, L1 misses 8.16 → 6.27 M; 37.9 / 47.2 → 36.1 / 40.3 ms best /
+//! median, 10 alternating rounds). The same trees (`narrow_counts_emit_the_same_tree`).
+//! Whole builds against the session's first binary (08:37, 16 alternating
+//! rounds): sphere 165.6 → 165.4 ms best, 200.3 → 194.9 ms median; against
+//! Embree, three warm blocks of 8 (08:39–08:41): 0.87× / 0.66×, 0.96× / 0.62×,
+//! 1.12× / 0.87× best to best / median to median; cold 0.68× / 0.56×.
+//!
 //! # Presets: build time against tree quality
 //!
 //! Rays/s of `render rays` cannot separate presets on this machine (the same

@@ -248,7 +248,8 @@ impl Lanes for Counts {
 /// root: one node, one leaf, one primitive). [`Cost`] is then
 /// 96 bytes instead of 160. Measured on the 10⁶-triangle sphere (callgrind,
 /// `render info`, 2026-12-25): the cost pass 501 → 451 M instructions, its L1
-/// misses 8.16 M → 6.27 M (reads 4.26 → 3.63 M, writes 3.90 → 2.63 M).
+/// misses 8.16 M → 6.27 M (reads 4.26 → 3.63 M, writes 3.90 → 2.63 M); its
+/// time 37.9 / 47.2 → 36.1 / 40.3 ms best / median (10 alternating rounds).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct NarrowCounts(u64);
 
