@@ -452,8 +452,8 @@ fn filter_sample(filter: PixelFilter, pixel: UVec2, u: Vec2) -> Vec2 {
 /// `v.is_finite()` as one lane-wise comparison: `|x| < ∞` is false exactly for
 /// ±∞ and NaN.
 #[inline(always)]
-fn all_finite(v: Vec3) -> bool {
-    Vec3A::from(v).abs().cmplt(Vec3A::INFINITY).all()
+fn all_finite(v: Vec3A) -> bool {
+    v.abs().cmplt(Vec3A::INFINITY).all()
 }
 
 /// One pixel's running statistics, fed one camera sample at a time in
@@ -506,7 +506,7 @@ impl PixelAccumulator {
         self.alpha += f64::from(r.alpha);
         // AOVs of a finite sample are finite unless the geometry is broken; guard anyway.
         // Both tested at once first: the common case takes one branch.
-        let (albedo, normal) = (Vec3A::from(r.albedo), Vec3A::from(r.normal));
+        let (albedo, normal) = (r.albedo, r.normal);
         let (albedo_ok, normal_ok) = (
             albedo.abs().cmplt(Vec3A::INFINITY),
             normal.abs().cmplt(Vec3A::INFINITY),
@@ -658,10 +658,10 @@ mod tests {
 
     fn sample(radiance: Vec3) -> SampleResult {
         SampleResult {
-            radiance,
+            radiance: radiance.into(),
             alpha: 1.0,
-            albedo: Vec3::splat(0.5),
-            normal: Vec3::Y,
+            albedo: Vec3A::splat(0.5),
+            normal: Vec3A::Y,
             depth: Some(2.0),
         }
     }
@@ -690,7 +690,7 @@ mod tests {
                     Vec3::new(1.0, x, y),
                     Vec3::new(y, 2.0, x),
                 ] {
-                    assert_eq!(all_finite(v), v.is_finite(), "{v}");
+                    assert_eq!(all_finite(v.into()), v.is_finite(), "{v}");
                 }
             }
         }

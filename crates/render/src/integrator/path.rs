@@ -258,7 +258,7 @@ pub(super) fn li<S: SkipSampler>(
         ray = &next;
     }
     counters.rays += rays;
-    result.radiance = Vec3::from(l);
+    result.radiance = l;
     result
 }
 
