@@ -522,8 +522,8 @@ impl PixelAccumulator {
                 self.normal += normal;
             }
         }
-        if let Some(t) = r.depth.filter(|t| t.is_finite()) {
-            self.depth_sum += f64::from(t);
+        if r.depth.is_finite() {
+            self.depth_sum += f64::from(r.depth);
             self.depth_n += 1;
         }
         true
@@ -662,7 +662,7 @@ mod tests {
             alpha: 1.0,
             albedo: Vec3A::splat(0.5),
             normal: Vec3A::Y,
-            depth: Some(2.0),
+            depth: 2.0,
         }
     }
 
