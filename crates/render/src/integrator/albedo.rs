@@ -17,7 +17,7 @@ pub(super) fn li(ctx: &SceneContext, ray: &Ray, counters: &mut Counters) -> Samp
             let mat = ctx.materials.at(ctx.scene, &hit);
             let cos = Vec3::from(hit.shading_normal).dot(dir).abs();
             let radiance = mat.base_color * cos + ctx.scene.emission(&hit);
-            first_hit_aovs(radiance, &hit, mat.bsdf.albedo())
+            first_hit_aovs(radiance, &hit, mat.bsdf.albedo().into())
         }
     }
 }

@@ -61,5 +61,5 @@ pub(super) fn li(ctx: &SceneContext, ray: &Ray, counters: &mut Counters) -> Samp
             .map_or(1.0, |d| 1.0 / (d * d + ctx.attenuation_k));
         l += ps.intensity * falloff * bracket;
     }
-    first_hit_aovs(l, &hit, mat.bsdf.albedo())
+    first_hit_aovs(l, &hit, mat.bsdf.albedo().into())
 }

@@ -63,5 +63,5 @@ pub(super) fn li<S: Sampler>(
             l += f * li * (wi_local.z / pdf);
         }
     }
-    first_hit_aovs(l, &hit, mat.bsdf.albedo())
+    first_hit_aovs(l, &hit, mat.bsdf.albedo().into())
 }

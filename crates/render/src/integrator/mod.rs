@@ -59,11 +59,11 @@ impl SampleResult {
     }
 }
 
-pub(crate) fn first_hit_aovs(radiance: Vec3, hit: &Hit, albedo: Vec3) -> SampleResult {
+pub(crate) fn first_hit_aovs(radiance: Vec3, hit: &Hit, albedo: Vec3A) -> SampleResult {
     SampleResult {
         radiance: radiance.into(),
         alpha: 1.0,
-        albedo: albedo.into(),
+        albedo,
         normal: hit.shading_normal,
         depth: hit.t,
     }
