@@ -214,16 +214,15 @@ pub(crate) struct PixelSobol {
     dimension: u32,
     /// `true` when blocks are computed lane-wise on this CPU ([`blocks_pay`]).
     lanes: bool,
-    /// `true` when the current sample's block is computed lane-wise.
-    in_block: bool,
     /// First index of the current block (a multiple of [`LANES`]).
     block_base: u32,
     /// Identifies the current (pixel, block) in the slots' `block` stamps.
     block_id: u64,
     /// What a slot's `block` stamp must equal for a draw to read its values:
     /// `block_id` when the current sample's block is computed lane-wise,
-    /// else [`NO_BLOCK`], which no slot holds. One compare then tests both
-    /// (`in_block` and the stamp): −12.9 instructions a sample (callgrind,
+    /// else [`NO_BLOCK`], which no slot holds (so it also says which:
+    /// [`PixelSobol::in_block`]). One compare then tests both (the block and
+    /// the stamp): −12.9 instructions a sample (callgrind,
     /// Cornell box `path`, 128², 16 spp).
     block_stamp: u64,
     /// The block's indices, bit-reversed.
@@ -258,7 +257,6 @@ impl PixelSobol {
             lane: 0,
             dimension: 0,
             lanes: blocks_pay(),
-            in_block: false,
             block_base: 0,
             block_id: 0,
             block_stamp: NO_BLOCK,
@@ -330,15 +328,11 @@ impl PixelSobol {
     fn new_block(&mut self, base: u32) {
         self.block_base = base;
         self.block_id += 1;
-        self.in_block = self.lanes
+        let in_block = self.lanes
             && base
                 .checked_add(LANES as u32)
                 .is_some_and(|end| end <= self.samples_per_pixel);
-        self.block_stamp = if self.in_block {
-            self.block_id
-        } else {
-            NO_BLOCK
-        };
+        self.block_stamp = if in_block { self.block_id } else { NO_BLOCK };
         let r = base.reverse_bits();
         for (b, &k) in self.block_reversed.iter_mut().zip(&LANE_REVERSED) {
             *b = r | k;
@@ -361,10 +355,16 @@ impl PixelSobol {
             self.dimension += 1;
             return Some((slot.x[lane], slot.y[lane]));
         }
-        if !self.in_block {
+        if !self.in_block() {
             return None;
         }
         self.fill_block(d)
+    }
+
+    /// Whether the current sample's block is computed lane-wise.
+    #[inline(always)]
+    fn in_block(&self) -> bool {
+        self.block_stamp != NO_BLOCK
     }
 
     /// Computes dimension `d` (the current one) for the block, stores it and
@@ -386,7 +386,7 @@ impl PixelSobol {
         slot.seeds = seeds;
         slot.pixel = pixel_id;
         slot.block = block_id;
-        // SAFETY: `in_block` (the only caller's condition) requires
+        // SAFETY: `in_block()` (the only caller's condition) requires
         // `self.lanes`, which `blocks_pay` set only on a CPU with AVX2.
         #[cfg(target_arch = "x86_64")]
         unsafe {
