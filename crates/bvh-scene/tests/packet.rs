@@ -14,7 +14,8 @@ mod common;
 use std::path::Path;
 
 use bvh_scene::{
-    BuildPreset, BvhLayout, Hit, LoadOptions, Ray, RayWalk, STREAM_WALKS, Scene, ShadowRay,
+    BuildPreset, BvhLayout, Hit, LoadOptions, PACKET_LANES, Ray, RayWalk, STREAM_WALKS, Scene,
+    ShadowRay, offset_ray_origin,
 };
 use common::{GltfBuilder, Rng};
 use glam::{Vec3, Vec3A};
@@ -32,9 +33,14 @@ fn load(path: &Path, preset: BuildPreset, layout: BvhLayout) -> Scene {
 /// per ray) and a 12×12 grid of fans (each interior vertex shared by 6–8
 /// triangles, in different leaves), optionally alpha-masked.
 fn soup_and_grid(name: &str, masked: bool) -> std::path::PathBuf {
+    soup_and_grid_of(name, masked, 3000, 12)
+}
+
+/// [`soup_and_grid`] with `soup` random triangles and an `n`×`n` grid.
+fn soup_and_grid_of(name: &str, masked: bool, soup: usize, n: u32) -> std::path::PathBuf {
     let mut rng = Rng::new(11);
     let mut pos = Vec::new();
-    for _ in 0..3000 {
+    for _ in 0..soup {
         let c = Vec3::new(
             rng.range(-6.0, 6.0),
             rng.range(-6.0, 6.0),
@@ -46,7 +52,6 @@ fn soup_and_grid(name: &str, masked: bool) -> std::path::PathBuf {
             pos.extend_from_slice(&[v.x, v.y, v.z]);
         }
     }
-    let n = 12u32;
     let (mut gp, mut gi) = (Vec::new(), Vec::new());
     for j in 0..=n {
         for i in 0..=n {
@@ -78,9 +83,14 @@ fn soup_and_grid(name: &str, masked: bool) -> std::path::PathBuf {
 
 /// The grid's vertices and edge midpoints (where rays tie between leaves).
 fn grid_targets() -> Vec<Vec3> {
+    grid_targets_of(12)
+}
+
+/// [`grid_targets`] of an `n`×`n` grid.
+fn grid_targets_of(n: u32) -> Vec<Vec3> {
     let mut t = Vec::new();
-    for j in 1..12 {
-        for i in 1..12 {
+    for j in 1..n {
+        for i in 1..n {
             let v = Vec3::new(i as f32 * 0.5 - 3.0, j as f32 * 0.5 - 3.0, 7.0);
             t.push(v);
             t.push((v + Vec3::new(v.x + 0.5, v.y, 7.0)) * 0.5);
@@ -292,4 +302,206 @@ fn packets_equal_single_rays_on_the_bunny() {
         hits > 2000 && blocked > 1000,
         "{hits} hits, {blocked} blocked"
     );
+}
+
+/// The rays of 8 paths traced in lockstep lanes, as a path tracer that runs
+/// them together makes them: the lanes at different depths, so each packet
+/// holds bounces off points all over the scene in cosine-distributed
+/// directions, and shadow rays from those points to random points on
+/// `targets` (the lights of a path tracer), bounded just short of them; some
+/// lanes idle (partial packets of 1–8 rays). Every packet's closest hits and
+/// occlusion answers must equal the single-ray queries', bit for bit.
+fn check_lockstep_paths(scene: &Scene, targets: &[Vec3], what: &str, seed: u64) -> (usize, usize) {
+    let mut rng = Rng::new(seed);
+    let ext = Vec3::from(scene.bounds.max) - Vec3::from(scene.bounds.min);
+    let lo = Vec3::from(scene.bounds.min);
+    // Directions with equal or zero components (signed), where the
+    // dominant-axis choice and the near planes tie.
+    let special: Vec<Vec3> = [-1.0f32, -0.0, 0.0, 1.0]
+        .iter()
+        .flat_map(|&x| [-1.0f32, -0.0, 0.0, 1.0].map(move |y| (x, y)))
+        .flat_map(|(x, y)| [-1.0f32, -0.0, 0.0, 1.0].map(move |z| Vec3::new(x, y, z)))
+        .filter(|d| d.length_squared() > 0.0)
+        .collect();
+    let camera = |rng: &mut Rng| {
+        let o = lo + ext * Vec3::new(rng.f32(), rng.f32(), rng.f32());
+        let t = targets[rng.below(targets.len())];
+        let d = if rng.below(4) == 0 {
+            special[rng.below(special.len())]
+        } else {
+            (t - o).normalize()
+        };
+        Ray::new(Vec3A::from(o), Vec3A::from(d), 0.0, f32::INFINITY)
+    };
+    // Lane l's next ray; restarted at a random depth so the lanes differ.
+    let mut lanes: Vec<Ray> = (0..PACKET_LANES).map(|_| camera(&mut rng)).collect();
+    let (mut hits, mut blocked) = (0, 0);
+    // Packets of one special direction from random origins (coherent),
+    // closest hit and occlusion.
+    for (k, &d) in special.iter().enumerate() {
+        let count = 1 + k % PACKET_LANES;
+        let rays: Vec<Ray> = (0..count)
+            .map(|_| {
+                let o = lo + ext * Vec3::new(rng.f32(), rng.f32(), rng.f32());
+                Ray::new(Vec3A::from(o), Vec3A::from(d), 0.0, f32::INFINITY)
+            })
+            .collect();
+        let mut packet = vec![None; count];
+        scene.intersect_packet(&rays, &mut packet);
+        let shadows: Vec<ShadowRay> = rays
+            .iter()
+            .map(|r| ShadowRay {
+                origin: r.origin.into(),
+                direction: d,
+                t_max: rng.range(0.0, 1.5) * ext.length(),
+            })
+            .collect();
+        let mut occluded = vec![false; count];
+        scene.occluded_packet(&shadows, &mut occluded);
+        for ((r, p), (q, &o)) in rays.iter().zip(&packet).zip(shadows.iter().zip(&occluded)) {
+            assert_eq!(bits(p), bits(&scene.intersect(r)), "{what}: {r:?}");
+            assert_eq!(
+                o,
+                scene.occluded(q.origin, q.direction, q.t_max),
+                "{what}: {q:?}"
+            );
+            hits += usize::from(p.is_some());
+        }
+    }
+    for round in 0..600 {
+        // A partial packet every fourth round: its size 1–8.
+        let count = if round % 4 == 3 {
+            1 + rng.below(PACKET_LANES)
+        } else {
+            PACKET_LANES
+        };
+        let rays: Vec<Ray> = lanes[..count].to_vec();
+        let mut packet = vec![None; count];
+        scene.intersect_packet(&rays, &mut packet);
+        let mut shadows = Vec::with_capacity(count);
+        for (l, (r, p)) in rays.iter().zip(&packet).enumerate() {
+            let single = scene.intersect(r);
+            assert_eq!(
+                bits(p),
+                bits(&single),
+                "{what}: round {round} lane {l}: {r:?}"
+            );
+            hits += usize::from(single.is_some());
+            let Some(h) = single else {
+                lanes[l] = camera(&mut rng);
+                continue;
+            };
+            let n = Vec3::from(if h.front_face {
+                h.geometric_normal
+            } else {
+                -h.geometric_normal
+            });
+            let o = offset_ray_origin(h.point.into(), n);
+            let target = targets[rng.below(targets.len())]
+                + (Vec3::new(rng.f32(), rng.f32(), rng.f32()) - 0.5) * 0.02 * ext.length();
+            let to = target - o;
+            let dist = to.length();
+            if dist > 0.0 {
+                shadows.push(ShadowRay {
+                    origin: o,
+                    direction: to / dist,
+                    t_max: dist * (1.0 - 1e-3),
+                });
+            }
+            // Cosine-weighted about n (Malley's method), or a restart.
+            lanes[l] = if rng.below(5) == 0 {
+                camera(&mut rng)
+            } else {
+                let (u1, u2) = (rng.f32(), rng.f32());
+                let (rad, phi) = (u1.sqrt(), std::f32::consts::TAU * u2);
+                let (t, b) = n.any_orthonormal_pair();
+                let d =
+                    (rad * phi.cos()) * t + (rad * phi.sin()) * b + (1.0 - u1).max(0.0).sqrt() * n;
+                Ray::new(
+                    Vec3A::from(o),
+                    Vec3A::from(d.normalize()),
+                    0.0,
+                    f32::INFINITY,
+                )
+            };
+        }
+        let mut occluded = vec![false; shadows.len()];
+        scene.occluded_packet(&shadows, &mut occluded);
+        for (q, &o) in shadows.iter().zip(&occluded) {
+            assert_eq!(
+                o,
+                scene.occluded(q.origin, q.direction, q.t_max),
+                "{what}: round {round}: {q:?}"
+            );
+            blocked += usize::from(o);
+        }
+    }
+    (hits, blocked)
+}
+
+/// Small scenes (a few wide nodes, so a packet's rays share most of its
+/// nodes and leaves) against the single-ray queries, bit for bit: the
+/// Cornell box (32 triangles, 3 nodes) and a small soup with a grid of fans
+/// (ties on shared edges and vertices), with the batches of [`check`] and
+/// lockstep paths.
+#[test]
+fn small_scenes_packets_equal_single_rays() {
+    let cornell = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cornell-box.gltf");
+    let soup = soup_and_grid_of("packet-small-soup", false, 16, 4);
+    for (path, name) in [(&cornell, "cornell"), (&soup, "small soup")] {
+        for preset in [BuildPreset::Fastest, BuildPreset::Medium] {
+            let scene = load(path, preset, BvhLayout::Cwbvh);
+            let what = format!("{name} {preset:?}");
+            let targets = if name == "cornell" {
+                mesh_targets(&scene)
+            } else {
+                grid_targets_of(4)
+            };
+            assert!(
+                scene.stats.bvh_nodes <= 16,
+                "{what}: {} nodes (not a small tree)",
+                scene.stats.bvh_nodes
+            );
+            let (hits, blocked) = check(&scene, &targets, &what, 5);
+            let (path_hits, path_blocked) = check_lockstep_paths(&scene, &targets, &what, 6);
+            eprintln!(
+                "{what}: {} nodes; batches {hits} hits, {blocked} blocked; \
+                 paths {path_hits} hits, {path_blocked} blocked",
+                scene.stats.bvh_nodes
+            );
+            assert!(
+                hits > 2000 && blocked > 500,
+                "{what}: {hits} hits, {blocked} blocked"
+            );
+            assert!(
+                path_hits > 2000 && path_blocked > 100,
+                "{what}: paths {path_hits} hits, {path_blocked} blocked"
+            );
+        }
+    }
+}
+
+/// Lockstep paths (incoherent packets: lanes at different depths, origins
+/// and directions) in the larger scenes.
+#[test]
+fn lockstep_paths_equal_single_rays() {
+    let plain = soup_and_grid("packet-soup-paths", false);
+    let scene = load(&plain, BuildPreset::Medium, BvhLayout::Cwbvh);
+    let (hits, blocked) = check_lockstep_paths(&scene, &grid_targets(), "soup", 7);
+    assert!(
+        hits > 2000 && blocked > 100,
+        "soup: {hits} hits, {blocked} blocked"
+    );
+    let Some(assets) = common::assets() else {
+        return;
+    };
+    let path = assets.join("gltf/stanford/bunny.glb");
+    if path.exists() {
+        let scene = load(&path, BuildPreset::Medium, BvhLayout::Cwbvh);
+        let (hits, blocked) = check_lockstep_paths(&scene, &mesh_targets(&scene), "bunny", 8);
+        assert!(
+            hits > 1000 && blocked > 100,
+            "bunny: {hits} hits, {blocked} blocked"
+        );
+    }
 }
