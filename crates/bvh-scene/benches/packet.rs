@@ -24,36 +24,19 @@ use bvh_scene::{LoadOptions, PACKET_LANES, Ray, Scene, ShadowRay, offset_ray_ori
 use criterion::{BenchmarkId, Criterion, Throughput};
 use glam::{Vec3, Vec3A};
 
+// The tests' helpers: the SplitMix64 RNG (fixed seeds) and the asset lookup.
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::Rng;
+
 /// Samples whose paths make the ray sets (each path gives up to 3 bounce
 /// rays and a shadow ray per vertex).
 const SAMPLES: usize = 1 << 15;
 
-/// SplitMix64 (Steele, Lea & Flood 2014, "Fast splittable pseudorandom
-/// number generators"): a fixed-seed stream.
-struct Rng(u64);
-
-impl Rng {
-    fn u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn f32(&mut self) -> f32 {
-        (self.u64() >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.u64() % n as u64) as usize
-    }
-
-    /// Fisher–Yates (Knuth, TAOCP vol. 2, §3.4.2, algorithm P).
-    fn shuffle<T>(&mut self, v: &mut [T]) {
-        for i in (1..v.len()).rev() {
-            v.swap(i, self.below(i + 1));
-        }
+/// Fisher–Yates (Knuth, TAOCP vol. 2, §3.4.2, algorithm P).
+fn shuffle<T>(rng: &mut Rng, v: &mut [T]) {
+    for i in (1..v.len()).rev() {
+        v.swap(i, rng.below(i + 1));
     }
 }
 
@@ -111,7 +94,7 @@ fn sets(scene: &Scene) -> Sets {
             .map(|l| scene.triangle(l.primitive))
             .collect()
     };
-    let mut rng = Rng(0x5eed);
+    let mut rng = Rng::new(0x5eed);
     let (mut bounce, mut shadow) = (Vec::new(), Vec::new());
     for _ in 0..SAMPLES {
         let mut r = pixel(rng.f32() * side as f32, rng.f32() * side as f32);
@@ -144,8 +127,8 @@ fn sets(scene: &Scene) -> Sets {
             bounce.push(r);
         }
     }
-    rng.shuffle(&mut bounce);
-    rng.shuffle(&mut shadow);
+    shuffle(&mut rng, &mut bounce);
+    shuffle(&mut rng, &mut shadow);
     Sets {
         primary,
         bounce,
@@ -245,14 +228,11 @@ fn scenes() -> Vec<(&'static str, PathBuf)> {
         "cornell",
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cornell-box.gltf"),
     )];
-    let assets = std::env::var_os("RENDER_ASSETS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/assets"));
-    let bunny = assets.join("gltf/stanford/bunny.glb");
-    if bunny.exists() {
+    if let Some(bunny) = common::assets()
+        .map(|a| a.join("gltf/stanford/bunny.glb"))
+        .filter(|b| b.exists())
+    {
         v.push(("bunny", bunny));
-    } else {
-        eprintln!("skipping the bunny: {} not found", bunny.display());
     }
     v
 }
