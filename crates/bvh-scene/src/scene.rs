@@ -1211,11 +1211,28 @@ fn mean_cosine(rays: &[Ray]) -> f32 {
     sum / (rays.len() - 1) as f32
 }
 
-/// Traversals [`Scene::intersect_primitives`] interleaves. On the
-/// 10⁶-triangle sphere's random rays (`render rays`, 1 thread, rays per
-/// CPU-second against 1.52–1.58 M one at a time): 2 walks 1.88–1.99 M, 3
-/// 2.01–2.10, 4 2.10–2.18, 6 and 8 1.89–2.24 (no better).
-pub const STREAM_WALKS: usize = 4;
+/// Traversals [`Scene::intersect_primitives`] interleaves. First measured
+/// with the branchy node test, on the 10⁶-triangle sphere's random rays
+/// (`render rays`, 1 thread, rays per CPU-second against 1.52–1.58 M one at
+/// a time): 2 walks 1.88–1.99 M, 3 2.01–2.10, 4 2.10–2.18, 6 and 8 1.89–2.24
+/// (no better). Re-tuned 2026-12-25 with the `Avx2` ordered node test (each
+/// child hit prefetched when pushed; Zen 4, 1 MiB L2, the bunny's 7 MB in
+/// L3), `render rays --threads 1`, binaries alternated, M rays/s median
+/// (best) of 8–15 rounds, hits bit-identical (`cmp`):
+/// - bunny random: 4 walks 5.59 (5.88), 6 5.84 (6.03), 8 6.07 (6.17);
+///   a later, slower host: 4 3.96 (4.32), 8 4.40 (4.88), 10 4.83 (5.09),
+///   12 4.38 (4.77), 16 4.39 (4.94); again: 4 4.08, 8 4.54, 10 4.59, 12 4.55;
+/// - sphere random: 4 2.75 (3.04), 6 3.22 (3.58), 8 3.62 (3.80); later
+///   4 2.47, 8 3.35, 10 3.75, 12 3.94 (4.17), 16 3.72 (4.42);
+/// - 2 threads (medians of 8): bunny 4 9.14, 8 9.96, 10 9.33, 12 9.01;
+///   sphere 4 5.02, 8 6.56, 10 6.74, 12 6.95.
+///
+/// With the pushes prefetched, each walk's next node is in flight while the
+/// others step: more walks hide more latency until the walks' own state
+/// (10 stacks of [`STACK`] entries, 15 KB) crowds L1. 10 for the bunny,
+/// the scene where the margin over Embree was thin (12 is as good on the
+/// sphere, not on the bunny at 2 threads).
+pub const STREAM_WALKS: usize = 10;
 
 /// [`Scene::intersect_primitives`].
 struct IntersectStream<'a>(&'a Scene, &'a [Ray], &'a mut [Option<PrimitiveHit>]);
