@@ -92,8 +92,9 @@
 //!
 //! Many rays at once (2026-12-15; same hits bit for bit as the single-ray
 //! queries, tested against them): [`Scene::intersect_primitives`] interleaves
-//! [`STREAM_WALKS`] single-ray walks (4 until 2026-12-25, now 10: see its doc), a node or leaf visit each in turn, so
-//! that one ray's cache misses overlap with the others' work. On the peers'
+//! [`STREAM_WALKS`] single-ray walks (4 until 2026-12-25, now 10: see its
+//! doc), a node or leaf visit each in turn, so that one ray's cache misses
+//! overlap with the others' work. On the peers'
 //! random rays into the 10⁶-triangle sphere, 1 thread: 1.52–1.58 → 2.13–2.18 M
 //! rays per CPU-second (2 walks: 1.9–2.0; 6 and 8: no better than 4), bunny
 //! random +5 %; but coherent rays lose 17–20 % (+22 % instructions: the walks'

@@ -140,7 +140,7 @@ pub struct RaysArgs {
     pub threads: Option<u32>,
     /// How each thread walks the BVH: `single` traces one ray at a time
     /// (`Scene::intersect_primitive`, as Embree's `rtcIntersect1`);
-    /// `interleaved` alternates four rays' traversals step by step
+    /// `interleaved` alternates ten rays' traversals step by step
     /// (`Scene::intersect_primitives`: one ray's cache misses overlap with the
     /// others' work; +25–40 % on incoherent rays into a 10⁶-triangle mesh,
     /// −20 % on coherent ones or in a scene that fits in cache); `packet`
