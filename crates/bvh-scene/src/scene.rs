@@ -1226,7 +1226,7 @@ fn mean_cosine(rays: &[Ray]) -> f32 {
 ///   4 2.47, 8 3.35, 10 3.75, 12 3.94 (4.17), 16 3.72 (4.42);
 /// - 2 threads (medians of 8): bunny 4 9.14, 8 9.96, 10 9.33, 12 9.01;
 ///   sphere 4 5.02, 8 6.56, 10 6.74, 12 6.95;
-/// - just above [`CACHE_RESIDENT`] (a 45,056-triangle sphere, 4.41 MiB,
+/// - just above `CACHE_RESIDENT` (a 45,056-triangle sphere, 4.41 MiB,
 ///   random rays, 6 alternating rounds): 4 walks 3.16–3.53, 10 walks
 ///   3.48–4.00 (6 of 6), one ray at a time 2.76–3.03.
 ///
