@@ -949,7 +949,7 @@ pub fn default_camera(bounds: &Aabb) -> Camera {
 /// unit normal does.
 ///
 /// On x86-64 the three coordinates are offset in SSE2 lanes
-/// ([`offset_ray_origin_sse2`]), bit for bit as this scalar form.
+/// (`offset_ray_origin_sse2`), bit for bit as this scalar form.
 #[inline]
 pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
     #[cfg(target_arch = "x86_64")]
@@ -1232,7 +1232,7 @@ fn mean_cosine(rays: &[Ray]) -> f32 {
 ///
 /// With the pushes prefetched, each walk's next node is in flight while the
 /// others step: more walks hide more latency until the walks' own state
-/// (10 stacks of [`STACK`] entries, 15 KB) crowds L1. 10 for the bunny,
+/// (10 stacks of `STACK` entries, 15 KB) crowds L1. 10 for the bunny,
 /// the scene where the margin over Embree was thin (12 is as good on the
 /// sphere, not on the bunny at 2 threads).
 pub const STREAM_WALKS: usize = 10;
