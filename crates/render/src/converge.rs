@@ -28,7 +28,7 @@ use glam::{Vec2, Vec3};
 use crate::camera::{CameraModel, resolve_resolution};
 use crate::film::Film;
 use crate::metrics::REL_MSE_EPSILON;
-use crate::output::{OutputError, read_exr};
+use crate::output::{OutputError, read_exr, write_file_atomically};
 use crate::plot::{PlotError, Series, write_loglog_png};
 use crate::renderer::{RenderControl, RenderError, RenderStatus, render};
 use crate::settings::{IntegratorKind, RenderSettings, SamplerKind, SettingsError, Strategy};
@@ -867,7 +867,7 @@ impl ConvergeReport {
             ("converge.json", json),
         ] {
             let p = dir.join(name);
-            std::fs::write(&p, text).map_err(|e| write_err(&p, &e))?;
+            write_file_atomically(&p, text.as_bytes()).map_err(|e| write_err(&p, &e))?;
             written.push(p);
         }
         let mut plot = |name: &str, series: &[Series], title: &str, x: &str| {

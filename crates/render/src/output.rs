@@ -110,6 +110,21 @@ fn temp_path(path: &Path) -> PathBuf {
     }
 }
 
+/// Writes `bytes` to `path` under a temporary name beside it, then renames
+/// it into place: an existing file is replaced whole or not at all (for the
+/// text and binary outputs: hits files, JSON, CSV, Markdown).
+pub fn write_file_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let tmp = temp_path(path);
+    if let Err(source) = std::fs::write(&tmp, bytes) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(OutputError::Io {
+            path: path.to_path_buf(),
+            source,
+        });
+    }
+    rename_into_place(&tmp, path)
+}
+
 fn rename_into_place(tmp: &Path, path: &Path) -> Result<(), OutputError> {
     std::fs::rename(tmp, path).map_err(|source| {
         let _ = std::fs::remove_file(tmp);
@@ -476,6 +491,25 @@ mod smallvec_shim {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn atomic_writes_replace_whole_files_and_leave_no_temporaries() {
+        let dir = std::env::temp_dir().join(format!("render-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("out.json");
+        write_file_atomically(&path, b"first, longer contents").expect("first write");
+        write_file_atomically(&path, b"second").expect("second write");
+        assert_eq!(std::fs::read(&path).expect("read"), b"second");
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .expect("list")
+            .map(|e| e.expect("entry").file_name())
+            .collect();
+        assert_eq!(names, ["out.json"], "only the output remains");
+        let missing = dir.join("no-such-dir/out.json");
+        let err = write_file_atomically(&missing, b"x").expect_err("missing directory");
+        assert!(err.to_string().contains("no-such-dir/out.json"), "{err}");
+        std::fs::remove_dir_all(&dir).expect("clean up");
+    }
 
     #[test]
     fn tone_maps_are_monotone_and_bounded() {

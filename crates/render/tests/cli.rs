@@ -270,6 +270,16 @@ fn runtime_errors_exit_1_with_one_message() {
     let cornell = scene("cornell-box.gltf");
     let o = render(&[path_str(&cornell), "-o", "/nonexistent-dir/out.exr"]);
     assert_fails(&o, 1, &["/nonexistent-dir"], "output directory missing");
+
+    // Checked before the suite runs: no table, no progress lines.
+    let o = render(&["bench", "--quick", "--json", "/nonexistent-dir/bench.json"]);
+    assert_fails(&o, 1, &["/nonexistent-dir"], "bench JSON directory missing");
+    assert!(
+        stdout(&o).is_empty(),
+        "bench ran before failing: {}",
+        stdout(&o)
+    );
+    assert!(!stderr(&o).contains("bench:"), "bench ran: {}", stderr(&o));
 }
 
 /// The small render every output test starts from.

@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context as _;
 use clap::Args;
 use render::bench_suite::{BenchConfig, SuiteSize, default_assets_dir, run_suite};
 
@@ -34,6 +33,10 @@ fn find_repo() -> PathBuf {
 }
 
 pub fn run(args: &BenchArgs) -> Result<Exit, Failure> {
+    // Checked before the suite (81 s in full), not after it.
+    if let Some(path) = &args.json {
+        super::scene::check_output_dir(path)?;
+    }
     let repo = args.repo.clone().unwrap_or_else(find_repo);
     let env = std::env::var("RENDER_ASSETS").ok();
     let assets = default_assets_dir(&repo, env.as_deref());
@@ -47,7 +50,7 @@ pub fn run(args: &BenchArgs) -> Result<Exit, Failure> {
     print!("{}", report.to_markdown());
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)?;
-        std::fs::write(path, text).with_context(|| format!("{}: cannot write", path.display()))?;
+        render::output::write_file_atomically(path, text.as_bytes())?;
     }
     Ok(Exit::Success)
 }

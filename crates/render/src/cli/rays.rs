@@ -164,12 +164,7 @@ fn parse_rays(bytes: &[u8]) -> anyhow::Result<Vec<Ray>> {
 
 /// Temporary name + rename, so an existing hits file is never left half-written.
 fn write_atomically(path: &Path, data: &[u8]) -> Result<(), Failure> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = std::path::PathBuf::from(tmp);
-    std::fs::write(&tmp, data)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .with_context(|| format!("{}: cannot write the hits file", path.display()))?;
+    render::output::write_file_atomically(path, data).context("cannot write the hits file")?;
     Ok(())
 }
 
