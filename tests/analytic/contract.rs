@@ -23,15 +23,25 @@ fn bits(l: &Layer) -> Vec<u32> {
 }
 
 /// Every pixel of a partial render is either untouched (`samples = 0`, every
-/// layer 0, finite) or bit-identical, in every layer, to the complete render.
+/// layer 0, finite) or, with `n` samples (the end of one of the render's
+/// waves), bit-identical in every layer to the complete render at `n` spp
+/// (`full(n)`): a sample's value depends on its index, not on the spp.
 /// Returns the number of rendered pixels.
-fn check_partial(partial: &Film, full: &Film) -> usize {
-    assert_eq!(partial.data_window, full.data_window);
+fn check_partial(partial: &Film, full: &dyn Fn(u32) -> Film) -> usize {
     let n = partial.data_window.area();
     let samples = partial.layer("samples").expect("samples");
+    let mut counts: Vec<u32> = (0..n).map(|p| samples.pixel(p)[0] as u32).collect();
+    counts.sort_unstable();
+    counts.dedup();
+    let fulls: Vec<(u32, Film)> = counts
+        .into_iter()
+        .filter(|&c| c > 0)
+        .map(|c| (c, full(c)))
+        .collect();
     let mut rendered = 0;
     for p in 0..n {
-        if samples.pixel(p)[0] == 0.0 {
+        let count = samples.pixel(p)[0] as u32;
+        if count == 0 {
             for l in &partial.layers {
                 assert!(
                     l.pixel(p).iter().all(|v| *v == 0.0),
@@ -42,11 +52,15 @@ fn check_partial(partial: &Film, full: &Film) -> usize {
             }
         } else {
             rendered += 1;
+            let Some((_, full)) = fulls.iter().find(|(c, _)| *c == count) else {
+                unreachable!("every count has its render");
+            };
+            assert_eq!(partial.data_window, full.data_window);
             for (a, b) in partial.layers.iter().zip(&full.layers) {
                 let (a, b) = (a.pixel(p), b.pixel(p));
                 assert!(
                     a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
-                    "rendered pixel {p} differs from the complete render"
+                    "rendered pixel {p} differs from the complete render at {count} spp"
                 );
             }
         }
@@ -67,16 +81,18 @@ fn heavy() -> RenderSettings {
 }
 
 /// Cancel set from another thread: the progress callback (called after each
-/// finished tile) hands over to a controller thread and waits until that thread
-/// has set `cancel`, so the render is cancelled after its first tile
-/// (deterministically, without timing): status Partial, 1 ≤ rendered tiles <
-/// all 16, and the rendered pixels equal the complete render's bit for bit.
+/// tile's part of a wave) hands over to a controller thread and waits until
+/// that thread has set `cancel`, so the render is cancelled after the first
+/// tile of its first wave (deterministically, without timing): status
+/// Partial, 256 ≤ rendered pixels < 4096 in whole tile rows, each with the
+/// first wave's 8 samples and equal to the complete 8-spp render bit for bit.
 #[test]
 fn cancel_from_another_thread_gives_partial() {
     let scene = load("cornell-box.gltf");
     let s = heavy();
     let full = render(&scene, &s);
     assert_eq!(full.stats.status, RenderStatus::Complete);
+    let at = |spp: u32| render(&scene, &RenderSettings { spp, ..s.clone() }).film;
     let cancel = Arc::new(AtomicBool::new(false));
     let (tile_done, tile_rx) = mpsc::sync_channel::<()>(0);
     let (cancelled, cancelled_rx) = mpsc::sync_channel::<()>(0);
@@ -103,19 +119,24 @@ fn cancel_from_another_thread_gives_partial() {
     let out = render::render(&scene, &s, &control).expect("render");
     controller.join().expect("controller thread");
     assert_eq!(out.stats.status, RenderStatus::Partial);
-    let rendered = check_partial(&out.film, &full.film);
+    let rendered = check_partial(&out.film, &at);
     eprintln!("cancelled render: {rendered} of 4096 pixels rendered");
     assert!(
         (256..4096).contains(&rendered),
         "{rendered} pixels rendered"
     );
-    assert_eq!(rendered % 256, 0, "whole tiles only");
+    assert_eq!(rendered % 16, 0, "whole tile rows only");
+    let samples = out.film.layer("samples").expect("samples");
+    assert!(
+        samples.data.iter().all(|&n| n == 0.0 || n == 8.0),
+        "only the first wave"
+    );
 }
 
 /// A 1 ms time limit on a render whose every 16 × 16 tile takes far longer
 /// (path tracing, 256 spp: ≥ 65 000 paths per tile): status Partial; whatever
-/// was rendered equals the complete render (of a crop, to keep the reference
-/// cheap: the same pixels as the full frame, by determinism).
+/// was rendered equals the complete render at its samples (of a crop, to keep
+/// the reference cheap: the same pixels as the full frame, by determinism).
 #[test]
 fn time_limit_gives_partial() {
     let scene = load("cornell-box.gltf");
@@ -139,10 +160,14 @@ fn time_limit_gives_partial() {
     )
     .expect("render");
     assert_eq!(out.stats.status, RenderStatus::Partial);
-    let full = render(&scene, &s);
-    let rendered = check_partial(&out.film, &full.film);
+    let at = |spp: u32| render(&scene, &RenderSettings { spp, ..s.clone() }).film;
+    let rendered = check_partial(&out.film, &at);
+    let samples = out.film.layer("samples").expect("samples");
     eprintln!("1 ms time limit: {rendered} of 1024 pixels rendered");
-    assert!(rendered < 1024);
+    assert!(
+        samples.data.iter().all(|&n| n < 256.0),
+        "not one pixel at 256 spp"
+    );
 }
 
 /// `compare()`: layers `discrete.*`, `integral.*`, `diff.*`; `diff` is the

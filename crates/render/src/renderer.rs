@@ -2,9 +2,19 @@
 //! (seed, pixel, sample index).
 //!
 //! Determinism: a pixel's samples are drawn and accumulated in sample-index
-//! order by one thread, with random numbers that depend only on
-//! (seed, pixel, sample index, dimension); tiles only group pixels. So the film
-//! is bit-identical for any thread count and any crop split.
+//! order by one thread at a time, with random numbers that depend only on
+//! (seed, pixel, sample index, dimension); tiles and waves only group pixels
+//! and samples. So the film is bit-identical for any thread count and any
+//! crop split.
+//!
+//! Waves (as pbrt-v4's `RayIntegrator` renders): the samples are taken in
+//! waves over the whole image, [`waves`]: the first 8 of every pixel, then
+//! 8, 16, 32 and 64 more at a time, each pixel keeping its running
+//! statistics between waves. A render stopped early (cancelled, or out of
+//! time) is then the whole image at fewer samples, not some tiles at all of
+//! them and black elsewhere; a complete one is the same image as one wave of
+//! `spp` samples would be, bit for bit (the same samples, added in the same
+//! order).
 //!
 //! Per pixel the film holds the mean of the finite samples (beauty, alpha,
 //! albedo, normal), the mean camera distance of the samples that hit (`Z`, 0
@@ -19,7 +29,9 @@ use std::time::Instant;
 
 use bvh_scene::Scene;
 use glam::{UVec2, Vec2, Vec3, Vec3A};
-use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
+use rayon::prelude::{
+    IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator,
+};
 
 use crate::camera::{CameraModel, resolve_resolution};
 use crate::environment::{Environment, EnvironmentError};
@@ -42,8 +54,30 @@ pub const TILE_SIZE: u32 = 16;
 pub enum RenderStatus {
     #[default]
     Complete,
-    /// Cancelled or out of time: some pixels have `samples = 0`.
+    /// Cancelled or out of time: some pixels have fewer than `spp` samples
+    /// (their `samples` channel says how many; 0 only if the first wave did
+    /// not reach them).
     Partial,
+}
+
+/// The sample-index ranges of the waves of a render of `spp` samples a
+/// pixel: 8 samples, then waves doubling up to 64 (pbrt-v4 caps them there
+/// too), the last one cut at `spp`. Every boundary is a multiple of 8, the
+/// blocks the Sobol sampler computes in SIMD lanes ([`crate::sampler`]), so
+/// no block is split between waves. Each wave costs a pixel its sampler's
+/// per-pixel setup again (the pixel hash and the seeds of the dimensions it
+/// draws): measured with callgrind (Cornell box `path`, 64², 64 spp, 1
+/// thread), 1,303.6 → 1,311.9 M instructions against one pass, ≈ 680 a
+/// pixel and wave, 32 a sample.
+pub fn waves(spp: u32) -> impl Iterator<Item = std::ops::Range<u32>> {
+    let mut size = 8u32;
+    std::iter::successors(Some(0..spp.min(8)), move |last| {
+        if last.end >= 16 {
+            size = (2 * size).min(64);
+        }
+        (last.end < spp).then(|| last.end..last.end.saturating_add(size).min(spp))
+    })
+    .filter(|r| !r.is_empty())
 }
 
 impl RenderStatus {
@@ -61,9 +95,9 @@ pub type ProgressFn = Box<dyn Fn(u64, u64) + Send + Sync>;
 /// Cancellation and progress, owned by the caller (no globals).
 #[derive(Default)]
 pub struct RenderControl {
-    /// Set to `true` to stop at the next tile boundary.
+    /// Set to `true` to stop at the next tile row (see [`waves`]).
     pub cancel: Arc<AtomicBool>,
-    /// Called after every finished tile (units are pixels).
+    /// Called after each tile's part of a wave (units are samples: pixels × spp in all).
     pub progress: Option<ProgressFn>,
 }
 
@@ -215,8 +249,10 @@ pub(crate) fn integrator_warnings(kind: IntegratorKind, ctx: &SceneContext) -> V
     w
 }
 
-/// Renders `scene` as `settings` say. Deterministic (module docs); cancellation
-/// or the time limit stop at a tile boundary and give [`RenderStatus::Partial`].
+/// Renders `scene` as `settings` say, in [`waves`] of samples over the whole
+/// image. Deterministic (module docs); cancellation or the time limit stop at
+/// the next tile row and give [`RenderStatus::Partial`]: every pixel has the
+/// samples of the waves that reached it.
 pub fn render(
     scene: &Scene,
     settings: &RenderSettings,
@@ -303,10 +339,9 @@ pub fn probe_ray(
     })
 }
 
-/// One tile's pixels, in row-major order within the tile.
-struct TileResult {
-    rect: PixelRect,
-    pixels: Vec<PixelValue>,
+/// What one tile's part of a wave did.
+#[derive(Default)]
+struct TileWave {
     samples: u64,
     rays: u64,
     nonfinite: u64,
@@ -348,7 +383,7 @@ pub(crate) fn render_prepared(
         }
         y += TILE_SIZE;
     }
-    let total = window.area() as u64;
+    let total = window.area() as u64 * u64::from(settings.spp);
     let done = AtomicU64::new(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads.unwrap_or(0))
@@ -356,28 +391,12 @@ pub(crate) fn render_prepared(
         .map_err(|e| RenderError::ThreadPool(e.to_string()))?;
     let stopped =
         |now: Instant| control.cancel.load(Ordering::Relaxed) || deadline.is_some_and(|d| now >= d);
-    let results: Vec<Option<TileResult>> = pool.install(|| {
-        tiles
-            .par_iter()
-            .map(|rect| {
-                if stopped(Instant::now()) {
-                    return None;
-                }
-                let r = render_tile(prepared, &integrator, settings, *rect, &stopped);
-                if let Some(t) = &r {
-                    let d = done.fetch_add(t.rect.area() as u64, Ordering::Relaxed)
-                        + t.rect.area() as u64;
-                    if let Some(p) = &control.progress {
-                        p(d, total);
-                    }
-                }
-                r
-            })
-            .collect()
-    });
-
-    let mut film =
-        Film::with_standard_layers(prepared.camera.width(), prepared.camera.height(), window);
+    // Each tile's pixels' running statistics, row-major within the tile,
+    // kept from wave to wave.
+    let mut accumulators: Vec<Vec<PixelAccumulator>> = tiles
+        .iter()
+        .map(|r| vec![PixelAccumulator::default(); r.area()])
+        .collect();
     let mut stats = RenderStats {
         spp: settings.spp,
         width: prepared.camera.width(),
@@ -385,16 +404,48 @@ pub(crate) fn render_prepared(
         warnings: integrator_warnings(kind, &prepared.ctx),
         ..Default::default()
     };
+    for wave in waves(settings.spp) {
+        if stopped(Instant::now()) {
+            break;
+        }
+        let results: Vec<TileWave> = pool.install(|| {
+            tiles
+                .par_iter()
+                .zip(accumulators.par_iter_mut())
+                .map(|(rect, acc)| {
+                    if stopped(Instant::now()) {
+                        return TileWave::default();
+                    }
+                    let t = render_tile(
+                        prepared,
+                        &integrator,
+                        settings,
+                        *rect,
+                        wave.clone(),
+                        acc,
+                        &stopped,
+                    );
+                    let d = done.fetch_add(t.samples, Ordering::Relaxed) + t.samples;
+                    if let Some(p) = &control.progress {
+                        p(d, total);
+                    }
+                    t
+                })
+                .collect()
+        });
+        for t in &results {
+            stats.samples += t.samples;
+            stats.rays += t.rays;
+            stats.nonfinite_dropped += t.nonfinite;
+        }
+    }
+
+    let mut film =
+        Film::with_standard_layers(prepared.camera.width(), prepared.camera.height(), window);
     let mut complete = true;
-    for t in &results {
-        let Some(t) = t else {
-            complete = false;
-            continue;
-        };
-        stats.samples += t.samples;
-        stats.rays += t.rays;
-        stats.nonfinite_dropped += t.nonfinite;
-        write_tile(&mut film, t);
+    for (rect, acc) in tiles.iter().zip(&accumulators) {
+        complete &= acc.iter().all(|a| a.taken == settings.spp);
+        write_tile(&mut film, rect, acc);
     }
     stats.status = if complete {
         RenderStatus::Complete
@@ -411,11 +462,12 @@ pub(crate) fn render_prepared(
     Ok(RenderOutput { film, stats })
 }
 
-fn write_tile(film: &mut Film, t: &TileResult) {
-    let w = t.rect.width();
-    for (k, p) in t.pixels.iter().enumerate() {
-        let x = t.rect.x0 + k as u32 % w;
-        let y = t.rect.y0 + k as u32 / w;
+fn write_tile(film: &mut Film, rect: &PixelRect, acc: &[PixelAccumulator]) {
+    let w = rect.width();
+    for (k, a) in acc.iter().enumerate() {
+        let p = a.finish();
+        let x = rect.x0 + k as u32 % w;
+        let y = rect.y0 + k as u32 / w;
         let Some(i) = film.index_of(x, y) else {
             continue;
         };
@@ -574,14 +626,18 @@ fn render_tile(
     integrator: &Integrator,
     settings: &RenderSettings,
     rect: PixelRect,
+    wave: std::ops::Range<u32>,
+    acc: &mut [PixelAccumulator],
     stopped: &(dyn Fn(Instant) -> bool + Sync),
-) -> Option<TileResult> {
+) -> TileWave {
     match settings.sampler {
         SamplerKind::Independent => render_tile_with(
             prepared,
             integrator,
             settings,
             rect,
+            wave,
+            acc,
             stopped,
             PcgSampler::new(settings.seed),
         ),
@@ -590,59 +646,67 @@ fn render_tile(
             integrator,
             settings,
             rect,
+            wave,
+            acc,
             stopped,
             PixelSobol::new(settings.seed, settings.spp),
         ),
     }
 }
 
-/// Kept out of line (one call per tile): as a function of its own, its
-/// `prepared` is a shared reference for the whole call, so the compiler loads
-/// the scene constants the inlined `path::li` reads (≈ 25 slice pointers,
-/// lengths and flags of the context) once per tile. Inlined into the tile
-/// closure, it loaded them and spilled them to the stack at every sample:
-/// −37.6 instructions a sample (callgrind, Cornell box `path`, 128², 16 spp:
-/// 1,483.39 → 1,473.54 M), the image bit-identical.
+/// One wave's samples (indices `wave`) of one tile's pixels, added to their
+/// running statistics `acc` (row-major within the tile).
+///
+/// Kept out of line (one call per tile and wave): as a function of its own,
+/// its `prepared` is a shared reference for the whole call, so the compiler
+/// loads the scene constants the inlined `path::li` reads (≈ 25 slice
+/// pointers, lengths and flags of the context) once per call. Inlined into
+/// the tile closure, it loaded them and spilled them to the stack at every
+/// sample: −37.6 instructions a sample (callgrind, Cornell box `path`, 128²,
+/// 16 spp: 1,483.39 → 1,473.54 M), the image bit-identical.
+#[allow(clippy::too_many_arguments)]
 #[inline(never)]
 fn render_tile_with<S: SkipSampler>(
     prepared: &Prepared,
     integrator: &Integrator,
     settings: &RenderSettings,
     rect: PixelRect,
+    wave: std::ops::Range<u32>,
+    acc: &mut [PixelAccumulator],
     stopped: &(dyn Fn(Instant) -> bool + Sync),
     mut sampler: S,
-) -> Option<TileResult> {
+) -> TileWave {
     let mut counters = Counters::default();
-    let mut pixels = Vec::with_capacity(rect.area());
-    let mut samples = 0u64;
-    let mut nonfinite = 0u64;
-    for y in rect.y0..rect.y1 {
-        // Cancellation within a tile (rows are cheap to check); the tile is discarded.
+    let mut out = TileWave::default();
+    let w = rect.width() as usize;
+    for (row, y) in (rect.y0..rect.y1).enumerate() {
+        // Cancellation within a tile (rows are cheap to check): the rows done
+        // keep this wave's samples, the others stay a wave behind.
         if y > rect.y0 && stopped(Instant::now()) {
-            return None;
+            break;
         }
-        for x in rect.x0..rect.x1 {
+        for (x, slot) in (rect.x0..rect.x1).zip(&mut acc[row * w..(row + 1) * w]) {
             let pixel = UVec2::new(x, y);
-            let mut acc = PixelAccumulator::default();
-            for index in 0..settings.spp {
+            // A local copy through the wave, stored back after it, as the
+            // one-pass loop kept it: updated through the reference, a
+            // 1-thread Cornell `path` render ran 3.5 % slower (3 alternating
+            // rounds, 1.81–1.87 against 1.86–1.94 M samples/s), with the
+            // copy 1.2 % (4 rounds).
+            let mut a = *slot;
+            for index in wave.clone() {
                 sampler.start_pixel_sample(pixel, index);
                 let raster = filter_sample(settings.filter, pixel, sampler.next_2d());
                 let ray = prepared.camera.generate_ray(raster);
                 let r = integrator.li(&prepared.ctx, &ray, &mut sampler, &mut counters);
-                acc.add(&r);
+                a.add(&r);
             }
-            samples += u64::from(acc.taken);
-            nonfinite += u64::from(acc.dropped);
-            pixels.push(acc.finish());
+            out.samples += u64::from(a.taken - slot.taken);
+            out.nonfinite += u64::from(a.dropped - slot.dropped);
+            *slot = a;
         }
     }
-    Some(TileResult {
-        rect,
-        pixels,
-        samples,
-        rays: counters.rays,
-        nonfinite,
-    })
+    out.rays = counters.rays;
+    out
 }
 
 /// Elapsed-time helper for callers that print rates.
@@ -657,6 +721,145 @@ pub fn rate(count: u64, seconds: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Waves cover `0..spp` in order, without gaps, each boundary but the
+    /// last a multiple of 8 (no Sobol block split), none longer than 64.
+    #[test]
+    fn waves_tile_the_samples_in_blocks_of_8() {
+        for spp in (1..=400).chain([1000, 4096, 100_000, 1 << 24]) {
+            let w: Vec<_> = waves(spp).collect();
+            assert_eq!(w.first().map(|r| r.start), Some(0), "spp {spp}");
+            assert_eq!(w.last().map(|r| r.end), Some(spp), "spp {spp}");
+            for pair in w.windows(2) {
+                assert_eq!(pair[0].end, pair[1].start, "spp {spp}: {w:?}");
+            }
+            for r in &w {
+                assert!(r.start < r.end && r.end - r.start <= 64, "spp {spp}: {r:?}");
+                assert!(r.end == spp || r.end % 8 == 0, "spp {spp}: {r:?}");
+            }
+        }
+        assert_eq!(waves(64).collect::<Vec<_>>(), [0..8, 8..16, 16..32, 32..64]);
+        assert_eq!(
+            waves(5).map(|r| (r.start, r.end)).collect::<Vec<_>>(),
+            [(0, 5)]
+        );
+    }
+
+    /// A complete render in waves (100 spp: 8, 8, 16, 32 and 36 samples)
+    /// equals pixels accumulated in one pass over all their samples, bit for
+    /// bit: the accumulator carries over between waves.
+    #[test]
+    fn waves_equal_one_pass_over_all_samples() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cornell-box.gltf");
+        let scene = Scene::load(&path, &bvh_scene::LoadOptions::default()).expect("Cornell box");
+        let settings = RenderSettings {
+            width: Some(24),
+            height: Some(20),
+            spp: 100,
+            integrator: IntegratorKind::Path,
+            threads: Some(2),
+            ..RenderSettings::default()
+        };
+        assert_eq!(waves(settings.spp).count(), 5);
+        let out = render(&scene, &settings, &RenderControl::default()).expect("render");
+        let prepared = prepare(&scene, &settings).expect("prepare");
+        let integrator = Integrator::new(settings.integrator, settings.strategy, None);
+        let mut sampler = PixelSobol::new(settings.seed, settings.spp);
+        let mut counters = Counters::default();
+        let beauty = &out.film.layers[0];
+        for (x, y) in [(0, 0), (13, 7), (23, 19), (5, 18)] {
+            let pixel = UVec2::new(x, y);
+            let mut acc = PixelAccumulator::default();
+            for index in 0..settings.spp {
+                sampler.start_pixel_sample(pixel, index);
+                let raster = filter_sample(settings.filter, pixel, sampler.next_2d());
+                let ray = prepared.camera.generate_ray(raster);
+                acc.add(&integrator.li(&prepared.ctx, &ray, &mut sampler, &mut counters));
+            }
+            let p = acc.finish();
+            let i = out.film.index_of(x, y).expect("pixel in the film");
+            let want = [p.rgb.x, p.rgb.y, p.rgb.z, p.alpha].map(f32::to_bits);
+            let got: Vec<u32> = beauty.pixel(i).iter().map(|v| v.to_bits()).collect();
+            assert_eq!(got, want, "pixel ({x}, {y})");
+        }
+    }
+
+    /// A render stopped after its first wave (the cancel flag set by the
+    /// progress callback once every pixel has 8 samples) is the whole image
+    /// at 8 samples, marked partial: bit for bit the complete 8-spp render,
+    /// since a sample's value depends on its index, not on `spp`. Both
+    /// samplers, 1 and 3 threads, a crop window and the Gaussian filter.
+    #[test]
+    fn a_render_stopped_after_a_wave_is_the_image_at_fewer_samples() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cornell-box.gltf");
+        let scene = Scene::load(&path, &bvh_scene::LoadOptions::default()).expect("Cornell box");
+        for (sampler, threads, crop, filter) in [
+            (
+                SamplerKind::Sobol,
+                1,
+                CropWindow::default(),
+                PixelFilter::Box,
+            ),
+            (
+                SamplerKind::Independent,
+                3,
+                CropWindow {
+                    x0: 0.1,
+                    x1: 0.8,
+                    y0: 0.25,
+                    y1: 0.9,
+                },
+                PixelFilter::Gaussian { radius: 1.5 },
+            ),
+        ] {
+            let settings = RenderSettings {
+                width: Some(40),
+                height: Some(36),
+                spp: 1000,
+                integrator: IntegratorKind::Path,
+                sampler,
+                crop,
+                filter,
+                threads: Some(threads),
+                ..RenderSettings::default()
+            };
+            let cancel = Arc::new(AtomicBool::new(false));
+            let flag = cancel.clone();
+            let area = prepare(&scene, &settings).expect("prepare").window.area() as u64;
+            let control = RenderControl {
+                cancel,
+                progress: Some(Box::new(move |done, _| {
+                    if done >= 8 * area {
+                        flag.store(true, Ordering::Relaxed);
+                    }
+                })),
+            };
+            let stopped = render(&scene, &settings, &control).expect("render");
+            let eight = RenderSettings {
+                spp: 8,
+                ..settings.clone()
+            };
+            let full = render(&scene, &eight, &RenderControl::default()).expect("render");
+            let what = format!("{sampler:?}, {threads} threads");
+            assert_eq!(stopped.stats.status, RenderStatus::Partial, "{what}");
+            assert_eq!(full.stats.status, RenderStatus::Complete, "{what}");
+            assert_eq!(stopped.stats.samples, 8 * area, "{what}");
+            let samples = stopped.film.layer("samples").expect("samples layer");
+            assert!(samples.data.iter().all(|&n| n == 8.0), "{what}");
+            let bits = |f: &Film| -> Vec<u32> {
+                f.layers
+                    .iter()
+                    .flat_map(|l| l.data.iter().map(|v| v.to_bits()))
+                    .collect()
+            };
+            assert!(
+                bits(&stopped.film) == bits(&full.film),
+                "{what}: not the 8-spp image"
+            );
+        }
+    }
 
     fn sample(radiance: Vec3) -> SampleResult {
         SampleResult {

@@ -240,8 +240,9 @@ pub struct RenderOptions {
     /// omitted) [default: box].
     #[arg(long, value_name = "box|gaussian[:R]", value_parser = parse::filter)]
     pub filter: Option<render::PixelFilter>,
-    /// Stop after this many seconds (at a tile boundary); the EXR is marked partial
-    /// and the exit status stays 0.
+    /// Stop after this many seconds (at the next tile row): the whole image at the
+    /// samples of the waves done (8, 16, 32, 64, then 64 more at a time), the EXR
+    /// marked partial; the exit status stays 0.
     #[arg(long, value_name = "SECONDS", value_parser = parse::seconds)]
     pub time_limit: Option<std::time::Duration>,
 }

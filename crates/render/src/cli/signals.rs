@@ -1,5 +1,5 @@
 //! SIGINT / SIGTERM: the first one sets the render's cancel flag (the render
-//! stops at a tile boundary and the partial image is written); a second one
+//! stops at the next tile row and the partial image is written); a second one
 //! ends the process at once with the same status. The handler records which
 //! signal came, for the exit status (130 / 143); ctrlc cannot tell them apart,
 //! signal-hook can. No global state: the flags live in this value.
