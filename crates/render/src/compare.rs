@@ -8,6 +8,8 @@
 //! RMSE = its RMS value, max abs = its largest value, relMSE 0), and `diff` =
 //! integral against the discrete reference (see [`crate::metrics`]).
 
+use std::time::{Duration, Instant};
+
 use bvh_scene::Scene;
 
 use crate::film::{Film, Layer};
@@ -28,7 +30,17 @@ pub struct CompareOutput {
     pub integral_stats: RenderStats,
 }
 
-/// Renders `discrete` and `against` (an integral form) and assembles the layers.
+/// The time limits of `compare`'s two passes under one limit `total`: the
+/// discrete pass (first, and usually much the faster) gets at most half,
+/// the integral pass what is left once the discrete one took `discrete_took`.
+/// So the two together stay within `total`, and a discrete pass that would
+/// run long (many samples) cannot leave the integral nothing.
+pub fn pass_limits(total: Duration, discrete_took: Duration) -> (Duration, Duration) {
+    (total / 2, total.saturating_sub(discrete_took))
+}
+
+/// Renders `discrete` and `against` (an integral form) and assembles the
+/// layers. A time limit bounds both passes together ([`pass_limits`]).
 pub fn compare(
     scene: &Scene,
     settings: &RenderSettings,
@@ -36,8 +48,29 @@ pub fn compare(
     control: &RenderControl,
 ) -> Result<CompareOutput, RenderError> {
     let prepared = prepare(scene, settings)?;
-    let discrete = render_prepared(&prepared, settings, IntegratorKind::Discrete, control)?;
-    let integral = render_prepared(&prepared, settings, against, control)?;
+    let limited = |limit: Duration| RenderSettings {
+        time_limit: Some(limit),
+        ..settings.clone()
+    };
+    let start = Instant::now();
+    let discrete = match settings.time_limit {
+        Some(total) => render_prepared(
+            &prepared,
+            &limited(pass_limits(total, Duration::ZERO).0),
+            IntegratorKind::Discrete,
+            control,
+        )?,
+        None => render_prepared(&prepared, settings, IntegratorKind::Discrete, control)?,
+    };
+    let integral = match settings.time_limit {
+        Some(total) => render_prepared(
+            &prepared,
+            &limited(pass_limits(total, start.elapsed()).1),
+            against,
+            control,
+        )?,
+        None => render_prepared(&prepared, settings, against, control)?,
+    };
     let d = &discrete.film.layers[0];
     let i = &integral.film.layers[0];
     let mut film = integral.film.clone();
@@ -81,4 +114,24 @@ pub fn compare(
         discrete_stats: discrete.stats,
         integral_stats: integral.stats,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Half the limit for the discrete pass, the rest (never negative) for
+    /// the integral one: together at most the limit.
+    #[test]
+    fn the_two_passes_share_one_time_limit() {
+        let s = Duration::from_secs;
+        assert_eq!(pass_limits(s(10), Duration::ZERO).0, s(5));
+        assert_eq!(pass_limits(s(10), s(1)).1, s(9));
+        assert_eq!(pass_limits(s(10), s(5)).1, s(5));
+        assert_eq!(pass_limits(s(10), s(12)).1, Duration::ZERO);
+        for took in [0, 1, 3, 5] {
+            let (d, i) = pass_limits(s(10), s(took));
+            assert!(s(took).min(d) + i <= s(10));
+        }
+    }
 }

@@ -242,7 +242,8 @@ pub struct RenderOptions {
     pub filter: Option<render::PixelFilter>,
     /// Stop after this many seconds (at the next tile row): the whole image at the
     /// samples of the waves done (8, 16, 32, 64, then 64 more at a time), the EXR
-    /// marked partial; the exit status stays 0.
+    /// marked partial; the exit status stays 0. For `compare`, both renders
+    /// together (the discrete one at most half).
     #[arg(long, value_name = "SECONDS", value_parser = parse::seconds)]
     pub time_limit: Option<std::time::Duration>,
 }
