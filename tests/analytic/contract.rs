@@ -170,6 +170,40 @@ fn time_limit_gives_partial() {
     );
 }
 
+/// `compare()` reports one progress for both renders: every call has the
+/// same total, both renders' samples (2 × pixels × spp), and the last of
+/// the second render reaches it.
+#[test]
+fn compare_progress_spans_both_renders() {
+    let scene = load("lecture-point.gltf");
+    let s = RenderSettings {
+        width: Some(40),
+        height: Some(24),
+        spp: 20,
+        threads: Some(2),
+        ..Default::default()
+    };
+    let calls = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let seen = Arc::clone(&calls);
+    let control = RenderControl {
+        cancel: Arc::new(AtomicBool::new(false)),
+        progress: Some(Box::new(move |done, total| {
+            if let Ok(mut v) = seen.lock() {
+                v.push((done, total));
+            }
+        })),
+    };
+    compare(&scene, &s, IntegratorKind::Direct, &control).expect("compare");
+    let calls = calls.lock().expect("progress calls").clone();
+    let all = 2 * 40 * 24 * 20;
+    assert!(calls.iter().all(|&(_, t)| t == all), "{calls:?}");
+    assert_eq!(calls.iter().map(|&(d, _)| d).max(), Some(all));
+    assert!(
+        calls.iter().any(|&(d, _)| d <= all / 2) && calls.iter().any(|&(d, _)| d > all / 2),
+        "both halves: {calls:?}"
+    );
+}
+
 /// `compare()`: layers `discrete.*`, `integral.*`, `diff.*`; `diff` is the
 /// f32 difference `integral − discrete` of the two layers exactly, per pixel;
 /// the metrics rows equal what `diff_films` reports for the two images; on

@@ -15,7 +15,8 @@ use bvh_scene::Scene;
 use crate::film::{Film, Layer};
 use crate::metrics::{LayerMetrics, layer_metrics};
 use crate::renderer::{
-    RenderControl, RenderError, RenderStats, RenderStatus, prepare, render_prepared,
+    Progress, RenderControl, RenderError, RenderStats, RenderStatus, prepare, progress_of,
+    render_prepared,
 };
 use crate::settings::{IntegratorKind, RenderSettings};
 
@@ -52,24 +53,43 @@ pub fn compare(
         time_limit: Some(limit),
         ..settings.clone()
     };
+    // One progress for both renders: the first fills the bar's first half.
+    let report = progress_of(control);
+    let first = |done: u64, all: u64| {
+        if let Some(p) = report {
+            p(done, 2 * all);
+        }
+    };
+    let second = |done: u64, all: u64| {
+        if let Some(p) = report {
+            p(all + done, 2 * all);
+        }
+    };
+    let (first, second): (Progress, Progress) = match report {
+        Some(_) => (Some(&first), Some(&second)),
+        None => (None, None),
+    };
+    let cancel = &control.cancel;
     let start = Instant::now();
     let discrete = match settings.time_limit {
         Some(total) => render_prepared(
             &prepared,
             &limited(pass_limits(total, Duration::ZERO).0),
             IntegratorKind::Discrete,
-            control,
+            cancel,
+            first,
         )?,
-        None => render_prepared(&prepared, settings, IntegratorKind::Discrete, control)?,
+        None => render_prepared(&prepared, settings, IntegratorKind::Discrete, cancel, first)?,
     };
     let integral = match settings.time_limit {
         Some(total) => render_prepared(
             &prepared,
             &limited(pass_limits(total, start.elapsed()).1),
             against,
-            control,
+            cancel,
+            second,
         )?,
-        None => render_prepared(&prepared, settings, against, control)?,
+        None => render_prepared(&prepared, settings, against, cancel, second)?,
     };
     let d = &discrete.film.layers[0];
     let i = &integral.film.layers[0];

@@ -259,7 +259,13 @@ pub fn render(
     control: &RenderControl,
 ) -> Result<RenderOutput, RenderError> {
     let prepared = prepare(scene, settings)?;
-    let mut out = render_prepared(&prepared, settings, settings.integrator, control)?;
+    let mut out = render_prepared(
+        &prepared,
+        settings,
+        settings.integrator,
+        &control.cancel,
+        progress_of(control),
+    )?;
     out.stats
         .warnings
         .splice(0..0, prepared.warnings.iter().cloned());
@@ -358,11 +364,26 @@ struct PixelValue {
     n: u32,
 }
 
+/// A render's progress callback, borrowed: `(samples done, samples in all)`.
+pub(crate) type Progress<'a> = Option<&'a (dyn Fn(u64, u64) + Sync)>;
+
+/// [`RenderControl::progress`] as a [`Progress`].
+pub(crate) fn progress_of(control: &RenderControl) -> Progress<'_> {
+    control
+        .progress
+        .as_deref()
+        .map(|p| p as &(dyn Fn(u64, u64) + Sync))
+}
+
+/// Renders `prepared` with integrator `kind`, stopping when `cancel` is set
+/// (or at the time limit), telling `progress` after each tile's part of a
+/// wave.
 pub(crate) fn render_prepared(
     prepared: &Prepared,
     settings: &RenderSettings,
     kind: IntegratorKind,
-    control: &RenderControl,
+    cancel: &AtomicBool,
+    progress: Progress<'_>,
 ) -> Result<RenderOutput, RenderError> {
     let start = Instant::now();
     let deadline = settings.time_limit.map(|d| start + d);
@@ -390,7 +411,7 @@ pub(crate) fn render_prepared(
         .build()
         .map_err(|e| RenderError::ThreadPool(e.to_string()))?;
     let stopped =
-        |now: Instant| control.cancel.load(Ordering::Relaxed) || deadline.is_some_and(|d| now >= d);
+        |now: Instant| cancel.load(Ordering::Relaxed) || deadline.is_some_and(|d| now >= d);
     // Each tile's pixels' running statistics, row-major within the tile,
     // kept from wave to wave.
     let mut accumulators: Vec<Vec<PixelAccumulator>> = tiles
@@ -426,7 +447,7 @@ pub(crate) fn render_prepared(
                         &stopped,
                     );
                     let d = done.fetch_add(t.samples, Ordering::Relaxed) + t.samples;
-                    if let Some(p) = &control.progress {
+                    if let Some(p) = progress {
                         p(d, total);
                     }
                     t
