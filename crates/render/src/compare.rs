@@ -65,32 +65,29 @@ pub fn compare(
             p(all + done, 2 * all);
         }
     };
-    let (first, second): (Progress, Progress) = match report {
-        Some(_) => (Some(&first), Some(&second)),
-        None => (None, None),
-    };
+    let (first, second): (Progress, Progress) = (Some(&first), Some(&second));
     let cancel = &control.cancel;
     let start = Instant::now();
-    let discrete = match settings.time_limit {
-        Some(total) => render_prepared(
-            &prepared,
-            &limited(pass_limits(total, Duration::ZERO).0),
-            IntegratorKind::Discrete,
-            cancel,
-            first,
-        )?,
-        None => render_prepared(&prepared, settings, IntegratorKind::Discrete, cancel, first)?,
-    };
-    let integral = match settings.time_limit {
-        Some(total) => render_prepared(
-            &prepared,
-            &limited(pass_limits(total, start.elapsed()).1),
-            against,
-            cancel,
-            second,
-        )?,
-        None => render_prepared(&prepared, settings, against, cancel, second)?,
-    };
+    let discrete_settings = settings
+        .time_limit
+        .map(|total| limited(pass_limits(total, Duration::ZERO).0));
+    let discrete = render_prepared(
+        &prepared,
+        discrete_settings.as_ref().unwrap_or(settings),
+        IntegratorKind::Discrete,
+        cancel,
+        first,
+    )?;
+    let integral_settings = settings
+        .time_limit
+        .map(|total| limited(pass_limits(total, start.elapsed()).1));
+    let integral = render_prepared(
+        &prepared,
+        integral_settings.as_ref().unwrap_or(settings),
+        against,
+        cancel,
+        second,
+    )?;
     let d = &discrete.film.layers[0];
     let i = &integral.film.layers[0];
     let mut film = integral.film.clone();
