@@ -56,9 +56,18 @@ def run_project(a, spp, out):
             "cpu_seconds": cpu, "samples_per_cpu_s": PIXELS * spp / cpu, "out": out, "command": " ".join(cmd)}
 
 
-def run_mitsuba(a, variant, spp, out):
+# Engine names beyond Mitsuba's variants: llvm_ad_rgb with its JIT pointed at an
+# AVX2 CPU and 8 lanes (mitsuba_cornell.py --llvm-target), the vector width of a
+# host without AVX-512; by default Dr.Jit uses the host's widest (16 lanes here).
+LLVM_TARGETS = {"llvm_ad_rgb_avx2": ("llvm_ad_rgb", "haswell,+avx2,+fma,+f16c,+bmi2,8")}
+
+
+def run_mitsuba(a, engine, spp, out):
+    variant, target = LLVM_TARGETS.get(engine, (engine, None))
     cmd = [sys.executable, os.path.join(HERE, "mitsuba_cornell.py"), "--scene", a.scene, "--variant", variant,
            "--spp", str(spp), "--threads", str(a.threads), "--rr-depth", str(a.mitsuba_rr_depth), "--out", out]
+    if target:
+        cmd += ["--llvm-target", target]
     if spp > 1024:
         cmd += ["--pass-spp", "1024"]
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -66,7 +75,7 @@ def run_mitsuba(a, variant, spp, out):
         sys.stderr.write(r.stderr)
         raise SystemExit(f"mitsuba failed: {' '.join(cmd)}")
     rec = json.loads(r.stdout.strip().splitlines()[-1])
-    return {"engine": f"mitsuba {variant}", "spp": spp, "seconds": rec["seconds"],
+    return {"engine": f"mitsuba {engine}", "spp": spp, "seconds": rec["seconds"],
             "samples_per_s": rec["samples_per_s"], "cpu_seconds": rec["cpu_seconds"],
             "samples_per_cpu_s": rec["samples_per_cpu_s"], "out": out, "command": " ".join(cmd)}
 
@@ -89,7 +98,8 @@ def main(argv=None):
     ap.add_argument("--budget", type=float, default=10.0, help="seconds per engine in phase 2 (0 = skip)")
     ap.add_argument("--mitsuba-rr-depth", type=int, default=4,
                     help="Mitsuba's rr_depth (4: the project's Russian roulette start; Mitsuba's default is 5)")
-    ap.add_argument("--engines", default="project,llvm_ad_rgb,scalar_rgb")
+    ap.add_argument("--engines", default="project,llvm_ad_rgb,scalar_rgb",
+                    help="comma-separated: project, llvm_ad_rgb, scalar_rgb, llvm_ad_rgb_avx2 (llvm at 8 AVX2 lanes)")
     ap.add_argument("--project-args", nargs=argparse.REMAINDER, default=[],
                     help="extra arguments for `render` (e.g. --sampler independent), last on the line")
     a = ap.parse_args(argv)

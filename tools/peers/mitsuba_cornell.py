@@ -244,6 +244,24 @@ def build_scene(mi, args, doc, prims, camera, warnings):
     return scene, lights, {"origin": o, "target": t, "up": up, "yfov_deg": math.degrees(yfov)}
 
 
+def set_llvm_target(dr, spec):
+    """Points Dr.Jit's LLVM backend at another CPU, feature set and vector width
+    (drjit-core's C++ `jit_llvm_set_target(const char *cpu, const char *features,
+    uint32_t vector_width)`, which its Python module does not expose). Kernels
+    compiled afterwards use it. Returns the spec as a dict."""
+    import ctypes
+    parts = spec.split(",")
+    if len(parts) < 2 or not parts[-1].isdigit():
+        raise SystemExit(f"--llvm-target {spec!r}: expected CPU,FEATURE[,FEATURE...],WIDTH")
+    cpu, features, width = parts[0], ",".join(parts[1:-1]), int(parts[-1])
+    lib = ctypes.CDLL(os.path.join(os.path.dirname(dr.__file__), "libdrjit-core.so"))
+    fn = getattr(lib, "_Z19jit_llvm_set_targetPKcS0_j")
+    fn.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32]
+    fn.restype = None
+    fn(cpu.encode(), features.encode(), width)
+    return {"cpu": cpu, "features": features, "vector_width": width}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scene", default=DEFAULT_SCENE, help="glTF/GLB file (default: scenes/cornell-box.gltf)")
@@ -264,6 +282,9 @@ def main(argv=None):
     ap.add_argument("--rr-depth", type=int, default=4,
                     help="Mitsuba's rr_depth (default 4: the project's Russian roulette start; Mitsuba's own default is 5)")
     ap.add_argument("--mesh-dir", default="/work/peers-out/mitsuba-meshes")
+    ap.add_argument("--llvm-target", default="",
+                    help="CPU,FEATURES,WIDTH for llvm_ad_rgb's JIT (drjit-core's jit_llvm_set_target), e.g. "
+                         "'haswell,+avx2,+fma,8' for 8 lanes of AVX2; default: the host's CPU and widest vectors")
     ap.add_argument("--out", required=True, help="EXR output")
     a = ap.parse_args(argv)
 
@@ -272,6 +293,9 @@ def main(argv=None):
     import numpy as np
     mi.set_variant(a.variant)
     dr.set_thread_count(a.threads)
+    llvm_target = None
+    if a.llvm_target:
+        llvm_target = set_llvm_target(dr, a.llvm_target)
 
     t0 = time.perf_counter()
     doc, buffers = load_gltf(a.scene)
@@ -317,6 +341,7 @@ def main(argv=None):
         "msamples_per_s": round(samples / seconds / 1e6, 4),
         "cpu_seconds": round(cpu, 4), "samples_per_cpu_s": round(samples / cpu, 1), "cold_seconds": cold and round(cold, 4),
         "load_seconds": round(load_s, 4), "mean_rgb": [float(x) for x in img.reshape(-1, 3).mean(axis=0)],
+        "llvm_target": llvm_target,
         "lights": lights, "camera": cam_info, "out": a.out}))
 
 
