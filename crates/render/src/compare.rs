@@ -8,15 +8,16 @@
 //! RMSE = its RMS value, max abs = its largest value, relMSE 0), and `diff` =
 //! integral against the discrete reference (see [`crate::metrics`]).
 
-use std::time::{Duration, Instant};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
 
 use bvh_scene::Scene;
 
 use crate::film::{Film, Layer};
 use crate::metrics::{LayerMetrics, layer_metrics};
 use crate::renderer::{
-    Progress, RenderControl, RenderError, RenderStats, RenderStatus, prepare, progress_of,
-    render_prepared,
+    Pass, RenderControl, RenderError, RenderStats, RenderStatus, prepare, progress_of, thread_pool,
+    waves,
 };
 use crate::settings::{IntegratorKind, RenderSettings};
 
@@ -31,17 +32,12 @@ pub struct CompareOutput {
     pub integral_stats: RenderStats,
 }
 
-/// The time limits of `compare`'s two passes under one limit `total`: the
-/// discrete pass (first, and usually much the faster) gets at most half,
-/// the integral pass what is left once the discrete one took `discrete_took`.
-/// So the two together stay within `total`, and a discrete pass that would
-/// run long (many samples) cannot leave the integral nothing.
-pub fn pass_limits(total: Duration, discrete_took: Duration) -> (Duration, Duration) {
-    (total / 2, total.saturating_sub(discrete_took))
-}
-
 /// Renders `discrete` and `against` (an integral form) and assembles the
-/// layers. A time limit bounds both passes together ([`pass_limits`]).
+/// layers. The two renders alternate wave by wave ([`crate::renderer::waves`]:
+/// the discrete form's first 8 samples of every pixel, the integral's, then
+/// the next wave of each), so a cancelled or timed-out compare has both
+/// images over the whole frame, at the same samples but for the wave that was
+/// running; a time limit bounds both together.
 pub fn compare(
     scene: &Scene,
     settings: &RenderSettings,
@@ -49,45 +45,33 @@ pub fn compare(
     control: &RenderControl,
 ) -> Result<CompareOutput, RenderError> {
     let prepared = prepare(scene, settings)?;
-    let limited = |limit: Duration| RenderSettings {
-        time_limit: Some(limit),
-        ..settings.clone()
-    };
-    // One progress for both renders: the first fills the bar's first half.
-    let report = progress_of(control);
-    let first = |done: u64, all: u64| {
-        if let Some(p) = report {
-            p(done, 2 * all);
-        }
-    };
-    let second = |done: u64, all: u64| {
-        if let Some(p) = report {
-            p(all + done, 2 * all);
-        }
-    };
-    let (first, second): (Progress, Progress) = (Some(&first), Some(&second));
-    let cancel = &control.cancel;
     let start = Instant::now();
-    let discrete_settings = settings
-        .time_limit
-        .map(|total| limited(pass_limits(total, Duration::ZERO).0));
-    let discrete = render_prepared(
-        &prepared,
-        discrete_settings.as_ref().unwrap_or(settings),
-        IntegratorKind::Discrete,
-        cancel,
-        first,
-    )?;
-    let integral_settings = settings
-        .time_limit
-        .map(|total| limited(pass_limits(total, start.elapsed()).1));
-    let integral = render_prepared(
-        &prepared,
-        integral_settings.as_ref().unwrap_or(settings),
-        against,
-        cancel,
-        second,
-    )?;
+    let deadline = settings.time_limit.map(|d| start + d);
+    let cancel = &control.cancel;
+    let stopped =
+        |now: Instant| cancel.load(Ordering::Relaxed) || deadline.is_some_and(|d| now >= d);
+    let pool = thread_pool(settings.threads)?;
+    let mut discrete = Pass::new(&prepared, settings, IntegratorKind::Discrete);
+    let mut integral = Pass::new(&prepared, settings, against);
+    // One progress for both renders: samples of either over both totals.
+    let total = discrete.total() + integral.total();
+    let done = AtomicU64::new(0);
+    let report = progress_of(control);
+    let tile_done = |samples: u64| {
+        let d = done.fetch_add(samples, Ordering::Relaxed) + samples;
+        if let Some(p) = report {
+            p(d, total);
+        }
+    };
+    'waves: for wave in waves(settings.spp) {
+        for pass in [&mut discrete, &mut integral] {
+            if stopped(Instant::now()) {
+                break 'waves;
+            }
+            pass.wave(&pool, wave.clone(), &stopped, &tile_done);
+        }
+    }
+    let (discrete, integral) = (discrete.finish(), integral.finish());
     let d = &discrete.film.layers[0];
     let i = &integral.film.layers[0];
     let mut film = integral.film.clone();
@@ -135,20 +119,65 @@ pub fn compare(
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
 
-    /// Half the limit for the discrete pass, the rest (never negative) for
-    /// the integral one: together at most the limit.
+    use super::*;
+    use crate::film::Film;
+
+    /// The two renders alternate wave by wave: a compare cancelled (from its
+    /// progress callback) once the discrete form's second wave is done, the
+    /// integral's second not started (8 + 8 + 8 samples of every pixel), has
+    /// the discrete layer of a complete 16-spp compare and the integral
+    /// layers of a complete 8-spp one, bit for bit, and is marked partial.
+    /// It fails if the renders run one after the other (the integral layer
+    /// would be empty) or if a wave is split between them.
     #[test]
-    fn the_two_passes_share_one_time_limit() {
-        let s = Duration::from_secs;
-        assert_eq!(pass_limits(s(10), Duration::ZERO).0, s(5));
-        assert_eq!(pass_limits(s(10), s(1)).1, s(9));
-        assert_eq!(pass_limits(s(10), s(5)).1, s(5));
-        assert_eq!(pass_limits(s(10), s(12)).1, Duration::ZERO);
-        for took in [0, 1, 3, 5] {
-            let (d, i) = pass_limits(s(10), s(took));
-            assert!(s(took).min(d) + i <= s(10));
+    fn the_two_renders_alternate_wave_by_wave() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenes/lecture-point.gltf");
+        let scene = Scene::load(&path, &bvh_scene::LoadOptions::default()).expect("scene");
+        let settings = RenderSettings {
+            width: Some(40),
+            height: Some(24),
+            spp: 1000,
+            threads: Some(2),
+            ..RenderSettings::default()
+        };
+        let area = 40 * 24;
+        let cancel = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&cancel);
+        let control = RenderControl {
+            cancel,
+            progress: Some(Box::new(move |done, _| {
+                if done >= 3 * 8 * area {
+                    flag.store(true, Ordering::Relaxed);
+                }
+            })),
+        };
+        let against = IntegratorKind::Path;
+        let stopped = compare(&scene, &settings, against, &control).expect("compare");
+        let at = |spp: u32| {
+            let s = RenderSettings {
+                spp,
+                ..settings.clone()
+            };
+            compare(&scene, &s, against, &RenderControl::default()).expect("compare")
+        };
+        let (eight, sixteen) = (at(8), at(16));
+        assert_eq!(stopped.stats.status, RenderStatus::Partial);
+        assert_eq!(stopped.discrete_stats.samples, 16 * area);
+        assert_eq!(stopped.integral_stats.samples, 8 * area);
+        let bits = |f: &Film, name: &str| -> Vec<u32> {
+            let l = f.layer(name).unwrap_or_else(|| panic!("layer {name}"));
+            l.data.iter().map(|v| v.to_bits()).collect()
+        };
+        assert!(bits(&stopped.film, "discrete") == bits(&sixteen.film, "discrete"));
+        for layer in ["integral", "", "samples", "variance"] {
+            assert!(
+                bits(&stopped.film, layer) == bits(&eight.film, layer),
+                "layer {layer:?}"
+            );
         }
     }
 }

@@ -375,6 +375,160 @@ pub(crate) fn progress_of(control: &RenderControl) -> Progress<'_> {
         .map(|p| p as &(dyn Fn(u64, u64) + Sync))
 }
 
+/// A stop test: `true` once the render is cancelled or out of time.
+pub(crate) type Stopped<'a> = &'a (dyn Fn(Instant) -> bool + Sync);
+
+/// The render threads: a pool of `threads` (0 or `None`: one per core).
+pub(crate) fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, RenderError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| RenderError::ThreadPool(e.to_string()))
+}
+
+/// One integrator's render of a prepared scene, taken a wave at a time
+/// ([`Pass::wave`]), so that `compare` can alternate the waves of its two
+/// renders: each pixel's running statistics are kept from wave to wave.
+pub(crate) struct Pass<'p, 'a> {
+    prepared: &'p Prepared<'a>,
+    settings: &'p RenderSettings,
+    integrator: Integrator,
+    tiles: Vec<PixelRect>,
+    /// Each tile's pixels' running statistics, row-major within the tile.
+    accumulators: Vec<Vec<PixelAccumulator>>,
+    stats: RenderStats,
+    /// Time spent in this pass's waves.
+    busy: std::time::Duration,
+}
+
+impl<'p, 'a> Pass<'p, 'a> {
+    pub(crate) fn new(
+        prepared: &'p Prepared<'a>,
+        settings: &'p RenderSettings,
+        kind: IntegratorKind,
+    ) -> Self {
+        let window = prepared.window;
+        let mut tiles = Vec::new();
+        let mut y = window.y0;
+        while y < window.y1 {
+            let mut x = window.x0;
+            while x < window.x1 {
+                tiles.push(PixelRect {
+                    x0: x,
+                    y0: y,
+                    x1: (x + TILE_SIZE).min(window.x1),
+                    y1: (y + TILE_SIZE).min(window.y1),
+                });
+                x += TILE_SIZE;
+            }
+            y += TILE_SIZE;
+        }
+        let accumulators = tiles
+            .iter()
+            .map(|r| vec![PixelAccumulator::default(); r.area()])
+            .collect();
+        Pass {
+            prepared,
+            settings,
+            integrator: Integrator::new(kind, settings.strategy, settings.max_depth),
+            tiles,
+            accumulators,
+            stats: RenderStats {
+                spp: settings.spp,
+                width: prepared.camera.width(),
+                height: prepared.camera.height(),
+                warnings: integrator_warnings(kind, &prepared.ctx),
+                ..Default::default()
+            },
+            busy: std::time::Duration::ZERO,
+        }
+    }
+
+    /// Samples of a complete render: pixels × spp.
+    pub(crate) fn total(&self) -> u64 {
+        self.prepared.window.area() as u64 * u64::from(self.settings.spp)
+    }
+
+    /// Takes the samples `wave` (one of [`waves`]) of every pixel on `pool`,
+    /// tile by tile; `tile_done(samples)` after each tile. Tiles not started
+    /// once `stopped` says so are skipped, a started one stops at its next row.
+    pub(crate) fn wave(
+        &mut self,
+        pool: &rayon::ThreadPool,
+        wave: std::ops::Range<u32>,
+        stopped: Stopped<'_>,
+        tile_done: &(dyn Fn(u64) + Sync),
+    ) {
+        let start = Instant::now();
+        let (prepared, settings, integrator) = (self.prepared, self.settings, &self.integrator);
+        let results: Vec<TileWave> = pool.install(|| {
+            self.tiles
+                .par_iter()
+                .zip(self.accumulators.par_iter_mut())
+                .map(|(rect, acc)| {
+                    if stopped(Instant::now()) {
+                        return TileWave::default();
+                    }
+                    let t = render_tile(
+                        prepared,
+                        integrator,
+                        settings,
+                        *rect,
+                        wave.clone(),
+                        acc,
+                        stopped,
+                    );
+                    tile_done(t.samples);
+                    t
+                })
+                .collect()
+        });
+        for t in &results {
+            self.stats.samples += t.samples;
+            self.stats.rays += t.rays;
+            self.stats.nonfinite_dropped += t.nonfinite;
+        }
+        self.busy += start.elapsed();
+    }
+
+    /// The film of the samples taken, [`RenderStatus::Partial`] unless every
+    /// pixel has all `spp`; `seconds` is the time spent in the waves.
+    pub(crate) fn finish(self) -> RenderOutput {
+        let Pass {
+            prepared,
+            settings,
+            tiles,
+            accumulators,
+            mut stats,
+            busy,
+            ..
+        } = self;
+        let mut film = Film::with_standard_layers(
+            prepared.camera.width(),
+            prepared.camera.height(),
+            prepared.window,
+        );
+        let mut complete = true;
+        for (rect, acc) in tiles.iter().zip(&accumulators) {
+            complete &= acc.iter().all(|a| a.taken == settings.spp);
+            write_tile(&mut film, rect, acc);
+        }
+        stats.status = if complete {
+            RenderStatus::Complete
+        } else {
+            RenderStatus::Partial
+        };
+        if stats.nonfinite_dropped > 0 {
+            stats.warnings.push(format!(
+                "{} non-finite sample(s) were dropped",
+                stats.nonfinite_dropped
+            ));
+        }
+        stats.seconds = busy.as_secs_f64();
+        RenderOutput { film, stats }
+    }
+}
+
 /// Renders `prepared` with integrator `kind`, stopping when `cancel` is set
 /// (or at the time limit), telling `progress` after each tile's part of a
 /// wave.
@@ -387,100 +541,27 @@ pub(crate) fn render_prepared(
 ) -> Result<RenderOutput, RenderError> {
     let start = Instant::now();
     let deadline = settings.time_limit.map(|d| start + d);
-    let integrator = Integrator::new(kind, settings.strategy, settings.max_depth);
-    let window = prepared.window;
-    let mut tiles = Vec::new();
-    let mut y = window.y0;
-    while y < window.y1 {
-        let mut x = window.x0;
-        while x < window.x1 {
-            tiles.push(PixelRect {
-                x0: x,
-                y0: y,
-                x1: (x + TILE_SIZE).min(window.x1),
-                y1: (y + TILE_SIZE).min(window.y1),
-            });
-            x += TILE_SIZE;
-        }
-        y += TILE_SIZE;
-    }
-    let total = window.area() as u64 * u64::from(settings.spp);
-    let done = AtomicU64::new(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(settings.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| RenderError::ThreadPool(e.to_string()))?;
+    let pool = thread_pool(settings.threads)?;
     let stopped =
         |now: Instant| cancel.load(Ordering::Relaxed) || deadline.is_some_and(|d| now >= d);
-    // Each tile's pixels' running statistics, row-major within the tile,
-    // kept from wave to wave.
-    let mut accumulators: Vec<Vec<PixelAccumulator>> = tiles
-        .iter()
-        .map(|r| vec![PixelAccumulator::default(); r.area()])
-        .collect();
-    let mut stats = RenderStats {
-        spp: settings.spp,
-        width: prepared.camera.width(),
-        height: prepared.camera.height(),
-        warnings: integrator_warnings(kind, &prepared.ctx),
-        ..Default::default()
+    let mut pass = Pass::new(prepared, settings, kind);
+    let total = pass.total();
+    let done = AtomicU64::new(0);
+    let tile_done = |samples: u64| {
+        let d = done.fetch_add(samples, Ordering::Relaxed) + samples;
+        if let Some(p) = progress {
+            p(d, total);
+        }
     };
     for wave in waves(settings.spp) {
         if stopped(Instant::now()) {
             break;
         }
-        let results: Vec<TileWave> = pool.install(|| {
-            tiles
-                .par_iter()
-                .zip(accumulators.par_iter_mut())
-                .map(|(rect, acc)| {
-                    if stopped(Instant::now()) {
-                        return TileWave::default();
-                    }
-                    let t = render_tile(
-                        prepared,
-                        &integrator,
-                        settings,
-                        *rect,
-                        wave.clone(),
-                        acc,
-                        &stopped,
-                    );
-                    let d = done.fetch_add(t.samples, Ordering::Relaxed) + t.samples;
-                    if let Some(p) = progress {
-                        p(d, total);
-                    }
-                    t
-                })
-                .collect()
-        });
-        for t in &results {
-            stats.samples += t.samples;
-            stats.rays += t.rays;
-            stats.nonfinite_dropped += t.nonfinite;
-        }
+        pass.wave(&pool, wave, &stopped, &tile_done);
     }
-
-    let mut film =
-        Film::with_standard_layers(prepared.camera.width(), prepared.camera.height(), window);
-    let mut complete = true;
-    for (rect, acc) in tiles.iter().zip(&accumulators) {
-        complete &= acc.iter().all(|a| a.taken == settings.spp);
-        write_tile(&mut film, rect, acc);
-    }
-    stats.status = if complete {
-        RenderStatus::Complete
-    } else {
-        RenderStatus::Partial
-    };
-    if stats.nonfinite_dropped > 0 {
-        stats.warnings.push(format!(
-            "{} non-finite sample(s) were dropped",
-            stats.nonfinite_dropped
-        ));
-    }
-    stats.seconds = start.elapsed().as_secs_f64();
-    Ok(RenderOutput { film, stats })
+    let mut out = pass.finish();
+    out.stats.seconds = start.elapsed().as_secs_f64();
+    Ok(out)
 }
 
 fn write_tile(film: &mut Film, rect: &PixelRect, acc: &[PixelAccumulator]) {

@@ -243,7 +243,7 @@ pub struct RenderOptions {
     /// Stop after this many seconds (at the next tile row): the whole image at the
     /// samples of the waves done (8, 16, 32, 64, then 64 more at a time), the EXR
     /// marked partial; the exit status stays 0. For `compare`, both renders
-    /// together (the discrete one at most half).
+    /// together: their waves alternate, so both images cover the frame.
     #[arg(long, value_name = "SECONDS", value_parser = parse::seconds)]
     pub time_limit: Option<std::time::Duration>,
 }
