@@ -19,6 +19,11 @@
 //! `ln spp` (and against `ln seconds`): for an unbiased Monte-Carlo estimator
 //! `RMSE ∝ spp^(−1/2)`, slope −0.5; a bias shows as a slope that flattens at the
 //! high-spp end.
+//!
+//! A study that is stopped (the render control's cancel flag, e.g. Ctrl-C in
+//! `render converge`) keeps the levels completed before the stop: the level
+//! that was running is left out, the fits use the levels before it, the
+//! methods after it are skipped, and [`ConvergeReport::stopped`] says where.
 
 use std::path::{Path, PathBuf};
 
@@ -442,6 +447,18 @@ pub struct ConvergeReport {
     pub mask: String,
     pub reference: String,
     pub methods: Vec<MethodResult>,
+    /// Set when the study was stopped (cancelled, or a render's time limit):
+    /// the level that was running. Only the levels completed before it are
+    /// reported; the methods after it are skipped.
+    pub stopped: Option<StoppedAt>,
+}
+
+/// Where a stopped study stopped: the method and the spp of the level whose
+/// render did not complete (it is left out of the report).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StoppedAt {
+    pub method: String,
+    pub spp: u32,
 }
 
 /// Why a study could not run.
@@ -471,8 +488,6 @@ pub enum ConvergeError {
     ProbeOutside { u: f32, v: f32 },
     #[error("no pixel is left to measure (mask {mask})")]
     EmptyMask { mask: &'static str },
-    #[error("the render of {method} at {spp} spp was stopped (partial)")]
-    Partial { method: String, spp: u32 },
     #[error(transparent)]
     Render(#[from] RenderError),
     #[error(transparent)]
@@ -691,6 +706,7 @@ pub fn run_convergence(
             Reference::Known(k) => format!("known answer {k:?}"),
         },
         methods: Vec::new(),
+        stopped: None,
     };
     for method in &config.methods {
         let mut result = MethodResult {
@@ -703,6 +719,11 @@ pub fn run_convergence(
             warnings: Vec::new(),
             zero_variance: false,
         };
+        if let Some(at) = &report.stopped {
+            result.skipped = Some(format!("the study stopped at {} {} spp", at.method, at.spp));
+            report.methods.push(result);
+            continue;
+        }
         let target = match reference.target(*method, config.settings.max_depth) {
             Ok(t) => t,
             Err(reason) => {
@@ -723,10 +744,12 @@ pub fn run_convergence(
             };
             let out = render(scene, &settings, control)?;
             if out.stats.status == RenderStatus::Partial {
-                return Err(ConvergeError::Partial {
+                // Stopped: this level is left out, the ones before it stay.
+                report.stopped = Some(StoppedAt {
                     method: method.name(),
                     spp,
                 });
+                break;
             }
             report.width = out.stats.width;
             report.height = out.stats.height;
@@ -755,6 +778,11 @@ pub fn run_convergence(
                 rmse,
                 rel_mse,
             });
+        }
+        if result.levels.is_empty() {
+            result.skipped = Some("stopped during its first level".into());
+            report.methods.push(result);
+            continue;
         }
         let scale = refs.as_deref().map_or(0.0, reference_rms);
         result.zero_variance = result.levels.iter().all(|l| l.rmse <= ROUND_OFF * scale);
@@ -787,6 +815,12 @@ impl ConvergeReport {
             self.mask,
             self.reference
         );
+        if let Some(at) = &self.stopped {
+            s.push_str(&format!(
+                "**Partial**: stopped during {} at {} spp; only the levels completed before it are reported.\n\n",
+                at.method, at.spp
+            ));
+        }
         s.push_str("| method | pixels | slope ln RMSE / ln spp | slope ln RMSE / ln s |\n|---|---:|---:|---:|\n");
         for m in &self.methods {
             match &m.skipped {

@@ -639,34 +639,42 @@ fn interrupted_render(dir: &Path, signal: &str) -> (Output, PathBuf) {
     // 64×64 × 10⁵ spp is minutes of work; the library checks the cancel flag
     // between tile rows, so it stops within a fraction of a second. The time
     // limit only bounds a broken run (it would exit 0 and fail the test).
-    let mut child = Command::new(binary())
-        .args([
-            path_str(&cornell),
-            "--spp",
-            "100000",
-            "--width",
-            "64",
-            "--height",
-            "64",
-            "--threads",
-            "1",
-            "--time-limit",
-            "300",
-            "-o",
-            path_str(&exr),
-        ])
+    let mut cmd = Command::new(binary());
+    cmd.args([
+        path_str(&cornell),
+        "--spp",
+        "100000",
+        "--width",
+        "64",
+        "--height",
+        "64",
+        "--threads",
+        "1",
+        "--time-limit",
+        "300",
+        "-o",
+        path_str(&exr),
+    ]);
+    (signal_after_line(cmd, "rendering ", signal), exr)
+}
+
+/// Starts `cmd`, waits for its stderr line starting with `marker` (printed
+/// once its signal handlers are installed), sends `signal` with kill(1), and
+/// returns the output, stderr whole.
+fn signal_after_line(mut cmd: Command, marker: &str, signal: &str) -> Output {
+    let mut child = cmd
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .expect("start render");
+        .expect("start the command");
     let mut err = BufReader::new(child.stderr.take().expect("stderr"));
     let mut seen = String::new();
     loop {
         let mut line = String::new();
         let n = err.read_line(&mut line).expect("read stderr");
         seen.push_str(&line);
-        assert!(n > 0, "render ended before it started rendering:\n{seen}");
-        if line.starts_with("rendering ") {
+        assert!(n > 0, "ended before its {marker:?} line:\n{seen}");
+        if line.starts_with(marker) {
             break;
         }
     }
@@ -679,9 +687,9 @@ fn interrupted_render(dir: &Path, signal: &str) -> (Output, PathBuf) {
     let mut rest = String::new();
     err.read_to_string(&mut rest).expect("read stderr");
     seen.push_str(&rest);
-    let mut output = child.wait_with_output().expect("wait for render");
+    let mut output = child.wait_with_output().expect("wait for the command");
     output.stderr = seen.into_bytes();
-    (output, exr)
+    output
 }
 
 fn assert_partial_exr(exr: &Path) {
@@ -712,4 +720,38 @@ fn sigterm_writes_a_partial_exr_and_exits_143() {
     let (o, exr) = interrupted_render(&dir, "-TERM");
     assert_eq!(o.status.code(), Some(143), "{}", stderr(&o));
     assert_partial_exr(&exr);
+}
+
+/// `render converge` stopped by SIGINT writes and prints what it measured
+/// until then, marked partial, and exits 130 (before, it exited 130 and wrote
+/// nothing). The signal is sent once its "converging" line is out; whether
+/// any level is complete by then does not matter to what is asserted.
+#[test]
+fn sigint_stops_converge_and_keeps_what_was_measured() {
+    let dir = tmp("converge-sigint");
+    let out_dir = dir.join("study");
+    let mut cmd = Command::new(binary());
+    cmd.args([
+        "converge",
+        path_str(&scene("box-emissive.gltf")),
+        "--integrators",
+        "direct,path",
+        "--spp-max",
+        "1000000",
+        "--threads",
+        "1",
+        "--out-dir",
+        path_str(&out_dir),
+    ]);
+    let o = signal_after_line(cmd, "converging ", "-INT");
+    let seen = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{seen}");
+    assert!(seen.contains("partial: stopped during direct"), "{seen}");
+    let md = std::fs::read_to_string(out_dir.join("converge.md")).expect("converge.md");
+    assert!(md.contains("**Partial**"), "{md}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("**Partial**"));
+    let json = std::fs::read_to_string(out_dir.join("converge.json")).expect("converge.json");
+    let v: serde_json::Value = serde_json::from_str(&json).expect("converge.json parses");
+    assert_eq!(v["stopped"]["method"], "direct", "{json}");
+    assert!(out_dir.join("converge.csv").exists());
 }

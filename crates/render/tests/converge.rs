@@ -446,3 +446,62 @@ fn bench_suite_tiny_has_every_row() {
     );
     assert_eq!(md.contains("bunny skipped"), !bunny);
 }
+
+/// A study stopped by its control's cancel flag (set here from the progress
+/// callback once the 4-spp level's last sample is in) keeps the levels
+/// completed before the stop, equal bit for bit to those of the study that
+/// ends at 4 spp; the 8-spp level (which rendered nothing) is left out, the
+/// report says where it stopped, and the methods after it are skipped. It
+/// fails if the stop discards the study (as it did before: an error) or keeps
+/// the stopped level.
+#[test]
+fn a_stopped_study_keeps_the_levels_done() {
+    let scene = load("box-emissive.gltf");
+    let config = ConvergeConfig {
+        settings: RenderSettings {
+            width: Some(24),
+            height: Some(24),
+            sampler: SamplerKind::Independent,
+            seed: 3,
+            threads: Some(2),
+            ..RenderSettings::default()
+        },
+        methods: vec![DIRECT, PATH],
+        spp_max: 64,
+        mask: Mask::All,
+    };
+    let reference = Reference::Known(known("box-emissive.gltf"));
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = std::sync::Arc::clone(&cancel);
+    let control = RenderControl {
+        cancel,
+        progress: Some(Box::new(move |done, total| {
+            if total == 4 * 24 * 24 && done == total {
+                flag.store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+        })),
+    };
+    let stopped = run_convergence(&scene, "box", &config, &reference, &control).unwrap();
+    let upto4 = ConvergeConfig {
+        spp_max: 4,
+        methods: vec![DIRECT],
+        ..config.clone()
+    };
+    let full =
+        run_convergence(&scene, "box", &upto4, &reference, &RenderControl::default()).unwrap();
+    let at = stopped.stopped.as_ref().expect("marked as stopped");
+    assert_eq!((at.method.as_str(), at.spp), ("direct", 8));
+    assert!(full.stopped.is_none());
+    let (d, want) = (&stopped.methods[0], &full.methods[0]);
+    let spps: Vec<u32> = d.levels.iter().map(|l| l.spp).collect();
+    assert_eq!(spps, [1, 2, 4]);
+    for (a, b) in d.levels.iter().zip(&want.levels) {
+        assert_eq!(a.rmse.to_bits(), b.rmse.to_bits(), "{} spp", a.spp);
+        assert_eq!(a.samples, b.samples);
+    }
+    assert!(d.fit_spp.is_some());
+    assert_eq!(stopped.methods.len(), 2);
+    assert!(stopped.methods[1].skipped.is_some());
+    assert!(stopped.methods[1].levels.is_empty());
+    assert!(stopped.to_markdown().contains("**Partial**"));
+}

@@ -1,7 +1,9 @@
 //! `render converge SCENE …`: error against a known answer as spp grows, per
 //! integrator and strategy (the library's `converge` module does the work).
 //! Writes converge.{md,csv,json,png} and converge-seconds.png into --out-dir and
-//! prints the Markdown table (or the JSON with --json).
+//! prints the Markdown table (or the JSON with --json). Ctrl-C or SIGTERM stop
+//! it at the next tile row: what was measured until then is written and
+//! printed (marked partial), and the exit status is 130 or 143.
 
 use std::path::{Path, PathBuf};
 
@@ -145,17 +147,6 @@ pub fn run(args: &ConvergeArgs) -> Result<Exit, Failure> {
             MaskArg::Background => Mask::Background,
         },
     };
-    let interrupts = Interrupts::install()?;
-    let control = RenderControl {
-        cancel: interrupts.cancel.clone(),
-        progress: None,
-    };
-    let name = args.scene.display().to_string();
-    let report = render::run_convergence(&scene, &name, &config, &reference, &control);
-    if let Some(exit) = interrupts.received() {
-        return Ok(exit);
-    }
-    let report = report?;
     let stem = args
         .scene
         .file_stem()
@@ -165,6 +156,22 @@ pub fn run(args: &ConvergeArgs) -> Result<Exit, Failure> {
         .out_dir
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("converge-{stem}")));
+    let interrupts = Interrupts::install()?;
+    let control = RenderControl {
+        cancel: interrupts.cancel.clone(),
+        progress: None,
+    };
+    eprintln!(
+        "converging {} at spp 1 … {} ({}) -> {}",
+        args.scene.display(),
+        config.spp_max,
+        args.integrators,
+        dir.display()
+    );
+    let name = args.scene.display().to_string();
+    let report = render::run_convergence(&scene, &name, &config, &reference, &control)?;
+    // Stopped by a signal: the levels completed so far are written all the
+    // same (the report says where it stopped), then the signal's exit status.
     let files = report.write_all(&dir)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -174,5 +181,11 @@ pub fn run(args: &ConvergeArgs) -> Result<Exit, Failure> {
             eprintln!("wrote {}", f.display());
         }
     }
-    Ok(Exit::Success)
+    if let Some(at) = &report.stopped {
+        eprintln!(
+            "partial: stopped during {} at {} spp (the levels before it are reported)",
+            at.method, at.spp
+        );
+    }
+    Ok(interrupts.received().unwrap_or(Exit::Success))
 }
