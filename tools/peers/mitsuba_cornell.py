@@ -288,6 +288,10 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="EXR output")
     a = ap.parse_args(argv)
 
+    if a.variant.startswith("llvm") and a.threads < 2:
+        # Measured 2026-12-25 (Mitsuba 3.9.1, Dr.Jit 1.5.0): with one thread the
+        # first llvm render never returns (no CPU used; also under valgrind).
+        raise SystemExit("--threads 1 hangs Mitsuba 3.9.1's llvm variants here; use 2 or more")
     import mitsuba as mi
     import drjit as dr
     import numpy as np
