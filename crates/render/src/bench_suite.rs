@@ -18,6 +18,8 @@
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use brdf::{Bsdf, Lambert, LectureMaterial, LobeForm, Material, PcgSampler, Sampler, warp};
@@ -26,7 +28,7 @@ use glam::{UVec2, Vec2, Vec3, Vec3A};
 use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::camera::{CameraModel, resolve_resolution};
-use crate::renderer::{RenderControl, RenderError, render};
+use crate::renderer::{RenderControl, RenderError, RenderStatus, render};
 use crate::settings::{IntegratorKind, RenderSettings};
 
 /// How much the suite measures.
@@ -186,6 +188,10 @@ pub struct BenchReport {
     /// Skipped parts and how things were measured.
     pub notes: Vec<String>,
     pub seconds: f64,
+    /// The suite was stopped (its cancel flag) before the end: the figures
+    /// are those measured before the stop (a measurement the stop cut short
+    /// is left out).
+    pub stopped: bool,
 }
 
 /// Why the suite could not run.
@@ -324,6 +330,36 @@ impl Drop for TempFile {
     }
 }
 
+/// A new folder `render-bench-<pid>-<k>` in `base` (the first `k` whose
+/// folder could be created: creation is atomic, so no other run has it),
+/// removed with what is in it when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(base: &Path) -> Result<TempDir, BenchError> {
+        let mut k = 0u32;
+        loop {
+            let dir = base.join(format!("render-bench-{}-{k}", std::process::id()));
+            match std::fs::create_dir(&dir) {
+                Ok(()) => return Ok(TempDir(dir)),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 10_000 => k += 1,
+                Err(e) => {
+                    return Err(BenchError::Write {
+                        path: dir,
+                        message: e.to_string(),
+                    });
+                }
+            }
+        }
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, BenchError> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -331,8 +367,42 @@ fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, BenchError> {
         .map_err(|e| BenchError::ThreadPool(e.to_string()))
 }
 
-/// Runs the suite; `progress` is told what is being measured.
-pub fn run_suite(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchReport, BenchError> {
+/// Why a part of the suite ended early: stopped, or failed.
+enum Halt {
+    Stopped,
+    Failed(BenchError),
+}
+
+impl From<BenchError> for Halt {
+    fn from(e: BenchError) -> Self {
+        Halt::Failed(e)
+    }
+}
+
+impl From<SceneError> for Halt {
+    fn from(e: SceneError) -> Self {
+        Halt::Failed(e.into())
+    }
+}
+
+impl From<RenderError> for Halt {
+    fn from(e: RenderError) -> Self {
+        Halt::Failed(e.into())
+    }
+}
+
+/// Tells `progress` what is measured next, unless the suite is stopped.
+type Step<'a> = &'a dyn Fn(&str) -> Result<(), Halt>;
+
+/// Runs the suite; `progress` is told what is being measured. Setting
+/// `cancel` stops it at the next measurement (a Cornell render at its next
+/// tile row): the report then has the figures measured so far and
+/// [`BenchReport::stopped`] set.
+pub fn run_suite(
+    config: &BenchConfig,
+    progress: &dyn Fn(&str),
+    cancel: &Arc<AtomicBool>,
+) -> Result<BenchReport, BenchError> {
     let start = Instant::now();
     let mut report = BenchReport {
         machine: Machine::detect(),
@@ -343,7 +413,35 @@ pub fn run_suite(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchR
             config.repeats
         )],
         seconds: 0.0,
+        stopped: false,
     };
+    let step = |what: &str| {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(Halt::Stopped);
+        }
+        progress(what);
+        Ok(())
+    };
+    match run_parts(config, &step, cancel, &mut report) {
+        Ok(()) => {}
+        Err(Halt::Stopped) => {
+            report.stopped = true;
+            report.notes.push(
+                "stopped before the end: the figures are those measured before the stop".into(),
+            );
+        }
+        Err(Halt::Failed(e)) => return Err(e),
+    }
+    report.seconds = start.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+fn run_parts(
+    config: &BenchConfig,
+    step: Step<'_>,
+    cancel: &Arc<AtomicBool>,
+    report: &mut BenchReport,
+) -> Result<(), Halt> {
     let mut traced = Vec::new();
 
     // BVH build.
@@ -360,11 +458,12 @@ pub fn run_suite(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchR
         )),
     }
     let largest_generated = config.generated.iter().copied().max();
+    // A folder of this run's own: two suites at once (in one process or
+    // two) never share a file.
+    let scratch = TempDir::new(&config.temp_dir)?;
     for &n in &config.generated {
         let (p, i) = generated_mesh(n);
-        let path = config
-            .temp_dir
-            .join(format!("render-bench-{}-{n}.glb", std::process::id()));
+        let path = scratch.0.join(format!("generated-{n}.glb"));
         std::fs::write(&path, glb_bytes(&p, &i)).map_err(|e| BenchError::Write {
             path: path.clone(),
             message: e.to_string(),
@@ -388,7 +487,7 @@ pub fn run_suite(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchR
             if big && !matches!(preset, BuildPreset::Fastest | BuildPreset::Medium) {
                 continue;
             }
-            progress(&format!("BVH build: {name}, {}", preset_name(preset)));
+            step(&format!("BVH build: {name}, {}", preset_name(preset)))?;
             // Builds are timed by bvh-scene itself (`stats.build_seconds`, the build
             // only, not the glTF parsing). One warm-up load, then the best of
             // `repeats`; a ≥ 10⁶-triangle mesh outside the full suite is built once
@@ -439,26 +538,25 @@ pub fn run_suite(config: &BenchConfig, progress: &dyn Fn(&str)) -> Result<BenchR
 
     // Traversal.
     for t in &traced {
-        traversal(config, t, &mut report, progress)?;
+        traversal(config, t, report, step)?;
     }
     drop(traced);
 
     // BRDF.
-    progress("BRDF eval/sample");
-    brdf_figures(config, &mut report);
+    step("BRDF eval/sample")?;
+    brdf_figures(config, report);
 
     // Cornell box.
     let cornell = config.scenes_dir.join("cornell-box.gltf");
     if cornell.is_file() {
-        cornell_figures(config, &cornell, &mut report, progress)?;
+        cornell_figures(config, &cornell, report, step, cancel)?;
     } else {
         report.notes.push(format!(
             "Cornell box skipped: {} not found",
             cornell.display()
         ));
     }
-    report.seconds = start.elapsed().as_secs_f64();
-    Ok(report)
+    Ok(())
 }
 
 /// Primary rays: one through each pixel centre of a square image, row by row.
@@ -531,8 +629,8 @@ fn traversal(
     config: &BenchConfig,
     t: &Traced,
     report: &mut BenchReport,
-    progress: &dyn Fn(&str),
-) -> Result<(), BenchError> {
+    step: Step<'_>,
+) -> Result<(), Halt> {
     let diag = (Vec3::from(t.scene.bounds.max) - Vec3::from(t.scene.bounds.min)).length();
     // Occlusion segments reach across the whole scene from anywhere inside or at the camera.
     let t_max = 4.0 * diag + 1.0;
@@ -551,10 +649,10 @@ fn traversal(
             ("closest-hit (auto walk, no shading)", Query::ClosestAuto),
         ] {
             for &threads in &thread_counts {
-                progress(&format!(
+                step(&format!(
                     "traversal: {} {kind} {qname}, {threads} thread(s)",
                     t.label
-                ));
+                ))?;
                 let pool = thread_pool(threads)?;
                 let chunk = 4096;
                 let (secs, _) = best_of(config.repeats, || {
@@ -642,10 +740,22 @@ fn cornell_figures(
     config: &BenchConfig,
     path: &Path,
     report: &mut BenchReport,
-    progress: &dyn Fn(&str),
-) -> Result<(), BenchError> {
+    step: Step<'_>,
+    cancel: &Arc<AtomicBool>,
+) -> Result<(), Halt> {
     let scene = Scene::load(path, &LoadOptions::default())?;
-    let control = RenderControl::default();
+    let control = RenderControl {
+        cancel: Arc::clone(cancel),
+        progress: None,
+    };
+    // A render the stop cut short is no measurement.
+    let timed = |settings: &RenderSettings| -> Result<crate::RenderOutput, Halt> {
+        let out = render(&scene, settings, &control)?;
+        if out.stats.status == RenderStatus::Partial {
+            return Err(Halt::Stopped);
+        }
+        Ok(out)
+    };
     let side = config.cornell_side;
     for (kind, spp) in [
         (IntegratorKind::Direct, config.cornell_spp_direct),
@@ -670,20 +780,20 @@ fn cornell_figures(
         // (fastest) run of each count is kept.
         let mut best: Vec<Option<(f64, u64, u64)>> = vec![None; thread_counts.len()];
         for &threads in &thread_counts {
-            progress(&format!(
+            step(&format!(
                 "Cornell box: {} warm-up, {threads} thread(s)",
                 kind.name()
-            ));
-            render(&scene, &settings(threads), &control)?;
+            ))?;
+            timed(&settings(threads))?;
         }
         for round in 0..config.repeats.max(1) {
             for (b, &threads) in best.iter_mut().zip(&thread_counts) {
-                progress(&format!(
+                step(&format!(
                     "Cornell box: {} {threads} thread(s), run {}",
                     kind.name(),
                     round + 1
-                ));
-                let out = render(&scene, &settings(threads), &control)?;
+                ))?;
+                let out = timed(&settings(threads))?;
                 let s = &out.stats;
                 if b.is_none_or(|b| s.seconds < b.0) {
                     *b = Some((s.seconds, s.samples, s.rays));
@@ -745,6 +855,9 @@ impl BenchReport {
             "Machine: {} — {} cores ({}), suite {}, {:.1} s\n\n",
             self.machine.cpu, self.machine.cores, self.machine.os, self.size, self.seconds
         );
+        if self.stopped {
+            s.push_str("**Partial**: the suite was stopped before the end; these are the figures measured before the stop.\n\n");
+        }
         s.push_str("| group | subject | threads | figure | value |\n|---|---|---:|---|---:|\n");
         for f in &self.figures {
             s.push_str(&format!(

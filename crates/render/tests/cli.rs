@@ -755,3 +755,21 @@ fn sigint_stops_converge_and_keeps_what_was_measured() {
     assert_eq!(v["stopped"]["method"], "direct", "{json}");
     assert!(out_dir.join("converge.csv").exists());
 }
+
+/// `render bench` stopped by SIGTERM prints and writes (`--json`) the
+/// figures measured until then, marked partial, and exits 143 (before, the
+/// signal ended it with nothing printed).
+#[test]
+fn sigterm_stops_bench_and_keeps_what_was_measured() {
+    let dir = tmp("bench-sigterm");
+    let json = dir.join("bench.json");
+    let mut cmd = Command::new(binary());
+    cmd.args(["bench", "--quick", "--json", path_str(&json)]);
+    let o = signal_after_line(cmd, "bench: ", "-TERM");
+    assert_eq!(o.status.code(), Some(143), "{}", stderr(&o));
+    assert!(stderr(&o).contains("partial: the suite was stopped"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("**Partial**"));
+    let text = std::fs::read_to_string(&json).expect("bench.json");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("bench.json parses");
+    assert_eq!(v["stopped"], true, "{text}");
+}

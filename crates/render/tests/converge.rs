@@ -404,7 +404,8 @@ fn bench_suite_tiny_has_every_row() {
     if !bunny {
         eprintln!("bunny.glb not found (RENDER_ASSETS or ../shared/assets): its rows are skipped");
     }
-    let report = run_suite(&config, &|_| {}).unwrap();
+    let report = run_suite(&config, &|_| {}, &Default::default()).unwrap();
+    assert!(!report.stopped);
     let count = |group: &str, metric: &str| {
         report
             .figures
@@ -445,6 +446,45 @@ fn bench_suite_tiny_has_every_row() {
         report.figures.len()
     );
     assert_eq!(md.contains("bunny skipped"), !bunny);
+}
+
+/// The suite stopped by its cancel flag (set from the progress callback as
+/// the `path` warm-up render is announced, so that render starts cancelled
+/// and comes back partial) keeps every figure measured before: the builds,
+/// the traversal, the BRDFs and the Cornell box's `direct` rows; the `path`
+/// rows are left out, not filled from the cut-short render, and the report
+/// says it was stopped. It fails if a partial render's figures are kept or
+/// the stop discards the report.
+#[test]
+fn bench_suite_stopped_keeps_the_figures_measured() {
+    use render::bench_suite::{BenchConfig, SuiteSize, run_suite};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let mut config = BenchConfig::new(SuiteSize::Tiny, scenes_dir(), None);
+    config.threads = 2;
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&cancel);
+    let on_step = move |what: &str| {
+        if what.starts_with("Cornell box: path warm-up") {
+            flag.store(true, Ordering::Relaxed);
+        }
+    };
+    let report = run_suite(&config, &on_step, &cancel).unwrap();
+    assert!(report.stopped);
+    let rows = |group: &str, needle: &str| {
+        report
+            .figures
+            .iter()
+            .filter(|f| f.group == group && f.subject.contains(needle))
+            .count()
+    };
+    assert!(rows("BVH build", "") > 0);
+    assert!(rows("Traversal", "") > 0);
+    assert!(rows("BRDF", "") > 0);
+    // direct: Msamples/s and Mrays/s at 1 and 2 threads, and the efficiency.
+    assert_eq!(rows("Cornell box", "direct"), 5);
+    assert_eq!(rows("Cornell box", "path"), 0);
+    assert!(report.to_markdown().contains("**Partial**"));
 }
 
 /// A study stopped by its control's cancel flag (set here from the progress

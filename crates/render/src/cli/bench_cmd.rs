@@ -1,5 +1,8 @@
 //! `render bench [--quick] [--json FILE]`: the standard benchmark suite, in
-//! process (the library's `bench_suite`); prints the Markdown table.
+//! process (the library's `bench_suite`); prints the Markdown table. Ctrl-C
+//! or SIGTERM stop it at the next measurement: the figures measured so far
+//! are printed (and written with --json), marked partial, and the exit status
+//! is 130 or 143.
 
 use std::path::{Path, PathBuf};
 
@@ -7,6 +10,7 @@ use clap::Args;
 use render::bench_suite::{BenchConfig, SuiteSize, default_assets_dir, run_suite};
 
 use super::exit::{Exit, Failure};
+use super::signals::Interrupts;
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -46,11 +50,19 @@ pub fn run(args: &BenchArgs) -> Result<Exit, Failure> {
         SuiteSize::Full
     };
     let config = BenchConfig::new(size, repo.join("scenes"), Some(assets));
-    let report = run_suite(&config, &|what| eprintln!("bench: {what}"))?;
+    let interrupts = Interrupts::install()?;
+    let report = run_suite(
+        &config,
+        &|what| eprintln!("bench: {what}"),
+        &interrupts.cancel,
+    )?;
     print!("{}", report.to_markdown());
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)?;
         render::output::write_file_atomically(path, text.as_bytes())?;
     }
-    Ok(Exit::Success)
+    if report.stopped {
+        eprintln!("partial: the suite was stopped; the figures above are those measured before it");
+    }
+    Ok(interrupts.received().unwrap_or(Exit::Success))
 }
