@@ -51,6 +51,18 @@ pub enum EnvironmentError {
     BadTexels { path: PathBuf },
 }
 
+/// The decoder's error, said plainly where it is only a bare IO error: the
+/// Radiance decoder reports a file that ends early as "failed to fill whole
+/// buffer".
+fn read_message(e: &image::ImageError) -> String {
+    match e {
+        image::ImageError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            format!("the file ends early (truncated?): {io}")
+        }
+        other => other.to_string(),
+    }
+}
+
 /// A direction sampled on the environment.
 #[derive(Clone, Copy, Debug)]
 pub struct EnvSample {
@@ -97,7 +109,7 @@ impl Environment {
     pub fn load_map(path: &Path) -> Result<Environment, EnvironmentError> {
         let img = image::open(path).map_err(|e| EnvironmentError::Read {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message: read_message(&e),
         })?;
         let img = img.into_rgb32f();
         let (w, h) = (img.width() as usize, img.height() as usize);
@@ -446,5 +458,27 @@ mod tests {
                 "channel {c}: {mean} vs {exact} ± {se}"
             );
         }
+    }
+
+    /// A Radiance `.hdr` whose pixel data stops early is reported as such
+    /// (the decoder alone says "failed to fill whole buffer"); the same
+    /// header with all 16 pixels loads.
+    #[test]
+    fn a_truncated_hdr_says_it_ends_early() {
+        let dir = std::env::temp_dir().join(format!("render-env-trunc-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let header = b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 4\n".to_vec();
+        let pixel = [128u8, 128, 128, 129]; // RGBE of (1, 1, 1)
+        let whole: Vec<u8> = header.iter().copied().chain(pixel.repeat(16)).collect();
+        let cut = &whole[..header.len() + 4 * 5];
+        let (ok, bad) = (dir.join("whole.hdr"), dir.join("cut.hdr"));
+        std::fs::write(&ok, &whole).expect("write");
+        std::fs::write(&bad, cut).expect("write");
+        assert!(Environment::load_map(&ok).is_ok());
+        match Environment::load_map(&bad) {
+            Err(e) => assert!(e.to_string().contains("ends early"), "{e}"),
+            Ok(_) => panic!("a truncated map loaded"),
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
