@@ -204,7 +204,8 @@ fn compare_progress_spans_both_renders() {
     );
 }
 
-/// `compare()`: layers `discrete.*`, `integral.*`, `diff.*`; `diff` is the
+/// `compare()`: layers `discrete.*`, `integral.*` (R, G, B, A and the
+/// render's `samples`), `diff.*`; `diff` is the
 /// f32 difference `integral − discrete` of the two layers exactly, per pixel;
 /// the metrics rows equal what `diff_films` reports for the two images; on
 /// `lecture-point.gltf` (point lights, k = 0, Kd = ρ/π) the difference is
@@ -228,8 +229,12 @@ fn compare_layers_and_metrics() {
     .expect("compare");
     let layer = |name: &str| c.film.layer(name).unwrap_or_else(|| panic!("layer {name}"));
     let (d, i, diff) = (layer("discrete"), layer("integral"), layer("diff"));
-    assert_eq!(d.channels, ["R", "G", "B", "A"]);
-    assert_eq!(i.channels, ["R", "G", "B", "A"]);
+    assert_eq!(d.channels, ["R", "G", "B", "A", "samples"]);
+    assert_eq!(i.channels, ["R", "G", "B", "A", "samples"]);
+    // Each render's own sample counts: all 2 in a complete compare.
+    for l in [d, i] {
+        assert!((0..l.data.len() / 5).all(|p| l.pixel(p)[4] == 2.0));
+    }
     assert_eq!(diff.channels, ["R", "G", "B"]);
     let names: Vec<String> = c.film.channels().into_iter().map(|(n, _)| n).collect();
     for n in [

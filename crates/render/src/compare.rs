@@ -2,8 +2,9 @@
 //! same scene, same camera, same samples, in one film.
 //!
 //! Layers: the integral's beauty and its AOVs (`albedo`, `N`, `Z`, `variance`,
-//! `samples`) as in a normal render, plus `discrete.{R,G,B,A}`,
-//! `integral.{R,G,B,A}` and `diff.{R,G,B}` = integral − discrete.
+//! `samples`) as in a normal render, plus `discrete.{R,G,B,A,samples}`,
+//! `integral.{R,G,B,A,samples}` (each render's own sample counts) and
+//! `diff.{R,G,B}` = integral − discrete.
 //! Metrics rows: `discrete` and `integral` against zero (mean = the layer's mean,
 //! RMSE = its RMS value, max abs = its largest value, relMSE 0), and `diff` =
 //! integral against the discrete reference (see [`crate::metrics`]).
@@ -16,8 +17,8 @@ use bvh_scene::Scene;
 use crate::film::{Film, Layer};
 use crate::metrics::{LayerMetrics, layer_metrics};
 use crate::renderer::{
-    Pass, RenderControl, RenderError, RenderStats, RenderStatus, prepare, progress_of, thread_pool,
-    waves,
+    Pass, RenderControl, RenderError, RenderOutput, RenderStats, RenderStatus, prepare,
+    progress_of, thread_pool, waves,
 };
 use crate::settings::{IntegratorKind, RenderSettings};
 
@@ -75,10 +76,17 @@ pub fn compare(
     let d = &discrete.film.layers[0];
     let i = &integral.film.layers[0];
     let mut film = integral.film.clone();
-    let rename = |l: &Layer, name: &str| Layer {
-        name: name.to_string(),
-        channels: l.channels.clone(),
-        data: l.data.clone(),
+    // A render's beauty (R, G, B, A) under `name`, with its pixels' sample
+    // counts (after a stop the discrete form may be a wave ahead).
+    let with_samples = |out: &RenderOutput, name: &str| {
+        let rgba = &out.film.layers[0];
+        let counts = out.film.layer("samples").map(|l| l.data.as_slice());
+        let mut l = Layer::zeros(name, &["R", "G", "B", "A", "samples"], rgba.data.len() / 4);
+        for (p, px) in l.data.chunks_exact_mut(5).enumerate() {
+            px[..4].copy_from_slice(rgba.pixel(p));
+            px[4] = counts.and_then(|c| c.get(p).copied()).unwrap_or(0.0);
+        }
+        l
     };
     let n = d.data.len() / 4;
     let mut diff = Layer::zeros("diff", &["R", "G", "B"], n);
@@ -87,8 +95,8 @@ pub fn compare(
             diff.data[p * 3 + c] = i.data[p * 4 + c] - d.data[p * 4 + c];
         }
     }
-    film.layers.push(rename(d, "discrete"));
-    film.layers.push(rename(i, "integral"));
+    film.layers.push(with_samples(&discrete, "discrete"));
+    film.layers.push(with_samples(&integral, "integral"));
     film.layers.push(diff);
     let zero = Layer::zeros("", &["R", "G", "B", "A"], n);
     let mut m_d = layer_metrics("discrete", &zero, d);
@@ -173,6 +181,13 @@ mod tests {
             l.data.iter().map(|v| v.to_bits()).collect()
         };
         assert!(bits(&stopped.film, "discrete") == bits(&sixteen.film, "discrete"));
+        // Each layer carries its render's own counts.
+        let counts = |name: &str| -> Vec<f32> {
+            let l = stopped.film.layer(name).expect("layer");
+            l.data.chunks_exact(5).map(|px| px[4]).collect()
+        };
+        assert!(counts("discrete").iter().all(|&n| n == 16.0));
+        assert!(counts("integral").iter().all(|&n| n == 8.0));
         for layer in ["integral", "", "samples", "variance"] {
             assert!(
                 bits(&stopped.film, layer) == bits(&eight.film, layer),
