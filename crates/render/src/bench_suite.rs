@@ -204,8 +204,6 @@ pub enum BenchError {
     Scene(#[from] SceneError),
     #[error(transparent)]
     Render(#[from] RenderError),
-    #[error("cannot start the worker threads: {0}")]
-    ThreadPool(String),
 }
 
 /// Best (smallest) seconds of `repeats` runs after one warm-up.
@@ -321,15 +319,6 @@ struct Traced {
     scene: Scene,
 }
 
-/// A file that is removed when dropped.
-struct TempFile(PathBuf);
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
 /// A new folder `render-bench-<pid>-<k>` in `base` (the first `k` whose
 /// folder could be created: creation is atomic, so no other run has it),
 /// removed with what is in it when dropped.
@@ -358,13 +347,6 @@ impl Drop for TempDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
     }
-}
-
-fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, BenchError> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| BenchError::ThreadPool(e.to_string()))
 }
 
 /// Why a part of the suite ended early: stopped, or failed.
@@ -445,10 +427,10 @@ fn run_parts(
     let mut traced = Vec::new();
 
     // BVH build.
-    // (label, file, removed on drop, traced afterwards, about how many triangles)
-    let mut meshes: Vec<(String, PathBuf, Option<TempFile>, bool, usize)> = Vec::new();
+    // (label, file, traced afterwards, about how many triangles)
+    let mut meshes: Vec<(String, PathBuf, bool, usize)> = Vec::new();
     match config.bunny() {
-        Some(p) => meshes.push(("bunny".into(), p, None, true, 0)),
+        Some(p) => meshes.push(("bunny".into(), p, true, 0)),
         None => report.notes.push(format!(
             "bunny skipped: gltf/stanford/bunny.glb not found under {} (set RENDER_ASSETS)",
             config
@@ -469,15 +451,9 @@ fn run_parts(
             message: e.to_string(),
         })?;
         let trace = Some(n) == largest_generated;
-        meshes.push((
-            "generated".into(),
-            path.clone(),
-            Some(TempFile(path)),
-            trace,
-            n,
-        ));
+        meshes.push(("generated".into(), path, trace, n));
     }
-    for (name, path, _guard, trace, approx_tris) in &meshes {
+    for (name, path, trace, approx_tris) in &meshes {
         for &preset in &config.presets {
             let options = LoadOptions {
                 preset,
@@ -534,7 +510,8 @@ fn run_parts(
             }
         }
     }
-    drop(meshes);
+    // The generated meshes' files go once they are built (up to 4·10⁶ triangles).
+    drop(scratch);
 
     // Traversal.
     for t in &traced {
@@ -653,7 +630,7 @@ fn traversal(
                     "traversal: {} {kind} {qname}, {threads} thread(s)",
                     t.label
                 ))?;
-                let pool = thread_pool(threads)?;
+                let pool = crate::renderer::thread_pool(Some(threads))?;
                 let chunk = 4096;
                 let (secs, _) = best_of(config.repeats, || {
                     pool.install(|| {

@@ -9,7 +9,6 @@
 //! RMSE = its RMS value, max abs = its largest value, relMSE 0), and `diff` =
 //! integral against the discrete reference (see [`crate::metrics`]).
 
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use bvh_scene::Scene;
@@ -17,8 +16,8 @@ use bvh_scene::Scene;
 use crate::film::{Film, Layer};
 use crate::metrics::{LayerMetrics, layer_metrics};
 use crate::renderer::{
-    Pass, RenderControl, RenderError, RenderOutput, RenderStats, RenderStatus, prepare,
-    progress_of, thread_pool, waves,
+    Pass, RenderControl, RenderError, RenderOutput, RenderStats, RenderStatus, SampleCount,
+    prepare, progress_of, stop_test, thread_pool, waves,
 };
 use crate::settings::{IntegratorKind, RenderSettings};
 
@@ -48,28 +47,18 @@ pub fn compare(
     let prepared = prepare(scene, settings)?;
     let start = Instant::now();
     let deadline = settings.time_limit.map(|d| start + d);
-    let cancel = &control.cancel;
-    let stopped =
-        |now: Instant| cancel.load(Ordering::Relaxed) || deadline.is_some_and(|d| now >= d);
+    let stopped = stop_test(&control.cancel, deadline);
     let pool = thread_pool(settings.threads)?;
     let mut discrete = Pass::new(&prepared, settings, IntegratorKind::Discrete);
     let mut integral = Pass::new(&prepared, settings, against);
     // One progress for both renders: samples of either over both totals.
-    let total = discrete.total() + integral.total();
-    let done = AtomicU64::new(0);
-    let report = progress_of(control);
-    let tile_done = |samples: u64| {
-        let d = done.fetch_add(samples, Ordering::Relaxed) + samples;
-        if let Some(p) = report {
-            p(d, total);
-        }
-    };
+    let count = SampleCount::new(progress_of(control), discrete.total() + integral.total());
     'waves: for wave in waves(settings.spp) {
         for pass in [&mut discrete, &mut integral] {
             if stopped(Instant::now()) {
                 break 'waves;
             }
-            pass.wave(&pool, wave.clone(), &stopped, &tile_done);
+            pass.wave(&pool, wave.clone(), &stopped, &|samples| count.add(samples));
         }
     }
     let (discrete, integral) = (discrete.finish(), integral.finish());
@@ -128,7 +117,7 @@ pub fn compare(
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
-    use std::sync::atomic::AtomicBool;
+    use std::sync::atomic::{AtomicBool, Ordering};
 
     use super::*;
     use crate::film::Film;

@@ -378,6 +378,40 @@ pub(crate) fn progress_of(control: &RenderControl) -> Progress<'_> {
 /// A stop test: `true` once the render is cancelled or out of time.
 pub(crate) type Stopped<'a> = &'a (dyn Fn(Instant) -> bool + Sync);
 
+/// The stop test of a render: `cancel` set, or `deadline` passed.
+pub(crate) fn stop_test(
+    cancel: &AtomicBool,
+    deadline: Option<Instant>,
+) -> impl Fn(Instant) -> bool + Sync + '_ {
+    move |now| cancel.load(Ordering::Relaxed) || deadline.is_some_and(|d| now >= d)
+}
+
+/// Samples taken so far (by every tile, of one render or of several),
+/// reported to `progress` as `(done, total)` after each tile.
+pub(crate) struct SampleCount<'a> {
+    done: AtomicU64,
+    total: u64,
+    progress: Progress<'a>,
+}
+
+impl<'a> SampleCount<'a> {
+    pub(crate) fn new(progress: Progress<'a>, total: u64) -> Self {
+        SampleCount {
+            done: AtomicU64::new(0),
+            total,
+            progress,
+        }
+    }
+
+    /// Adds a tile's `samples` and tells the progress.
+    pub(crate) fn add(&self, samples: u64) {
+        let d = self.done.fetch_add(samples, Ordering::Relaxed) + samples;
+        if let Some(p) = self.progress {
+            p(d, self.total);
+        }
+    }
+}
+
 /// The render threads: a pool of `threads` (0 or `None`: one per core).
 pub(crate) fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, RenderError> {
     rayon::ThreadPoolBuilder::new()
@@ -542,22 +576,14 @@ pub(crate) fn render_prepared(
     let start = Instant::now();
     let deadline = settings.time_limit.map(|d| start + d);
     let pool = thread_pool(settings.threads)?;
-    let stopped =
-        |now: Instant| cancel.load(Ordering::Relaxed) || deadline.is_some_and(|d| now >= d);
+    let stopped = stop_test(cancel, deadline);
     let mut pass = Pass::new(prepared, settings, kind);
-    let total = pass.total();
-    let done = AtomicU64::new(0);
-    let tile_done = |samples: u64| {
-        let d = done.fetch_add(samples, Ordering::Relaxed) + samples;
-        if let Some(p) = progress {
-            p(d, total);
-        }
-    };
+    let count = SampleCount::new(progress, pass.total());
     for wave in waves(settings.spp) {
         if stopped(Instant::now()) {
             break;
         }
-        pass.wave(&pool, wave, &stopped, &tile_done);
+        pass.wave(&pool, wave, &stopped, &|samples| count.add(samples));
     }
     let mut out = pass.finish();
     out.stats.seconds = start.elapsed().as_secs_f64();
@@ -730,7 +756,7 @@ fn render_tile(
     rect: PixelRect,
     wave: std::ops::Range<u32>,
     acc: &mut [PixelAccumulator],
-    stopped: &(dyn Fn(Instant) -> bool + Sync),
+    stopped: Stopped<'_>,
 ) -> TileWave {
     match settings.sampler {
         SamplerKind::Independent => render_tile_with(
@@ -775,7 +801,7 @@ fn render_tile_with<S: SkipSampler>(
     rect: PixelRect,
     wave: std::ops::Range<u32>,
     acc: &mut [PixelAccumulator],
-    stopped: &(dyn Fn(Instant) -> bool + Sync),
+    stopped: Stopped<'_>,
     mut sampler: S,
 ) -> TileWave {
     let mut counters = Counters::default();
